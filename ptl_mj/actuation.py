@@ -1,0 +1,135 @@
+"""Thelen muscles inside MuJoCo: the ``mjcb_act_dyn`` / ``mjcb_act_bias`` callbacks.
+
+Each muscle is a ``general`` actuator on a tendon with ``dyntype="user"``, ``actdim="2"``
+(``mjData.act = [a, lce]``), ``gaintype="fixed" gainprm="0"`` and ``biastype="user"``; its
+parameters are the actuator's ``dynprm``/``biasprm`` (layout in :mod:`ptl_mj.muscle`). The
+callbacks are pure functions of ``(model, data, id)``: several models and datas in one process
+never share state.
+
+Integration scheme: MuJoCo's Euler integrator advances ``act`` by ``h·act_dot``. The dynamics
+callback sets ``act_dot`` to the *step-averaged* derivative ``(x(t+h) − x(t))/h``, where
+``x(t+h)`` comes from :func:`ptl_mj.muscle._advance` (stiffness-adaptive RK4 with the tendon
+length moving at its current velocity). So the stiff fiber ODE is integrated accurately while
+MuJoCo integrates the rigid bodies; the tendon force applied over the step is ``F^T`` at its
+start. Each muscle's dynamics callback is one compiled call; its tendon force waits in
+``mjData.userdata[id]`` for the bias callback, which MuJoCo calls after all dynamics callbacks
+of the same evaluation.
+
+``userdata[nu:nu+4]`` records the first invalid muscle state (``id + 1``, ``a``, ``lce``,
+``lMT``): a non-finite value, or a fiber length outside (0, 10·lopt]. That muscle then gets
+zero force and rates so MuJoCo stays finite, and :meth:`ptl_mj.arm.Physics.step` raises
+:class:`MuscleStateError`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numba
+
+from ptl_mj.muscle import _advance, _rates
+
+USER = int(mujoco.mjtDyn.mjDYN_USER)
+ERROR_SLOTS = 4
+
+
+class MuscleStateError(FloatingPointError):
+    """A muscle state turned NaN or diverged."""
+
+
+@numba.njit(cache=True)
+def _actuate(i, dynprm, biasprm, actadr, act, length, velocity, ctrl, act_dot, userdata, h):
+    j = actadr[i]
+    a, lce, lmt, v = act[j], act[j + 1], length[i], velocity[i]
+    pd, pb = dynprm[i], biasprm[i]
+    ok = (math.isfinite(a) and math.isfinite(lmt) and math.isfinite(v) and math.isfinite(ctrl[i])
+          and 0.0 < lce <= 10.0 * pd[1])
+    if ok:
+        a1, lce1, force = _advance(pd, pb, a, lce, ctrl[i], h, lmt, v, 0.0)
+        ok = math.isfinite(a1) and math.isfinite(lce1) and math.isfinite(force)
+    if ok:
+        act_dot[j] = (a1 - a) / h
+        act_dot[j + 1] = (lce1 - lce) / h
+        userdata[i] = force
+    else:
+        act_dot[j] = 0.0
+        act_dot[j + 1] = 0.0
+        userdata[i] = 0.0
+        err = dynprm.shape[0]
+        if userdata[err] == 0.0:
+            userdata[err] = i + 1
+            userdata[err + 1] = a
+            userdata[err + 2] = lce
+            userdata[err + 3] = lmt
+
+
+@numba.njit(cache=True)
+def tendon_forces_at(dyntype, dynprm, biasprm, actadr, act, length, out):
+    """F^T of every user actuator at state (act, length); other entries are left alone."""
+    for i in range(dyntype.shape[0]):
+        if dyntype[i] == USER:
+            j = actadr[i]
+            out[i] = _rates(dynprm[i], biasprm[i], act[j], act[j + 1], length[i], 0.0)[2]
+
+
+def _act_dyn(m, d, i):
+    _actuate(i, m.actuator_dynprm, m.actuator_biasprm, m.actuator_actadr, d.act, d.actuator_length,
+             d.actuator_velocity, d.ctrl, d.act_dot, d.userdata, m.opt.timestep)
+    return 0.0
+
+
+def _act_bias(m, d, i):
+    return -d.userdata[i]
+
+
+def install() -> None:
+    """Point MuJoCo's (process-global) actuator callbacks at the Thelen muscles."""
+    mujoco.set_mjcb_act_dyn(_act_dyn)
+    mujoco.set_mjcb_act_bias(_act_bias)
+
+
+def uninstall() -> None:
+    mujoco.set_mjcb_act_dyn(None)
+    mujoco.set_mjcb_act_bias(None)
+
+
+def check_model(model) -> None:
+    """Raise ``ValueError`` unless the model's user actuators fit this scheme."""
+    model = getattr(model, "ptr", model)
+    users = [i for i in range(model.nu) if model.actuator_dyntype[i] == USER]
+    if not users:
+        return
+    if model.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:
+        raise ValueError("Thelen muscles need <option integrator=\"Euler\"/>: act_dot is a step average")
+    if model.nuserdata < model.nu + ERROR_SLOTS:
+        raise ValueError(f"Thelen muscles need <size nuserdata=\"{model.nu + ERROR_SLOTS}\"/> or more, "
+                         f"got {model.nuserdata}")
+    for i in users:
+        name = model.actuator(i).name
+        if model.actuator_actnum[i] != 2:
+            raise ValueError(f"muscle actuator {name!r} needs actdim=\"2\", got {model.actuator_actnum[i]}")
+        if model.actuator_gaintype[i] != mujoco.mjtGain.mjGAIN_FIXED or model.actuator_gainprm[i, 0] != 0:
+            raise ValueError(f"muscle actuator {name!r} needs gaintype=\"fixed\" gainprm=\"0\"")
+        if model.actuator_biastype[i] != mujoco.mjtBias.mjBIAS_USER:
+            raise ValueError(f"muscle actuator {name!r} needs biastype=\"user\"")
+        if model.actuator_trntype[i] != mujoco.mjtTrn.mjTRN_TENDON:
+            raise ValueError(f"muscle actuator {name!r} must act on a tendon")
+
+
+def clear_error(model, data) -> None:
+    """Forget a recorded invalid state (after the state has been set anew)."""
+    data.userdata[model.nu:model.nu + ERROR_SLOTS] = 0.0
+
+
+def raise_if_invalid(model, data) -> None:
+    """Raise :class:`MuscleStateError` (and clear the record) if a muscle state went bad."""
+    err = model.nu
+    if data.userdata[err] != 0.0:
+        i = int(data.userdata[err]) - 1
+        a, lce, lmt = data.userdata[err + 1:err + 4]
+        data.userdata[err:err + ERROR_SLOTS] = 0.0
+        raise MuscleStateError(
+            f"muscle {model.actuator(i).name!r} has an invalid state at t = {data.time:.4f} s: "
+            f"activation {a:g}, fiber length {lce:g} m, musculotendon length {lmt:g} m "
+            f"(non-finite, or fiber length outside (0, 10 x optimal])")
