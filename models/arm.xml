@@ -16,7 +16,7 @@
     biasprm = tendon strain at F0, passive fiber strain at F0, KshapeActive, KshapePassive,
               Af, Flen, force-velocity extrapolation threshold, max pennation (rad)
   Curve shapes are OpenSim 4.6's Thelen2003Muscle defaults. userdata is the muscles' scratch:
-  tendon forces (one per actuator), then a 4-slot error record.
+  a 4-slot error record, then the tendon forces (one per actuator).
 -->
 <mujoco model="ptl_arm">
   <compiler angle="radian" autolimits="true"/>
@@ -29,7 +29,7 @@
   </visual>
 
   <default>
-    <joint type="hinge" axis="0 -1 0"/>
+    <joint type="hinge" axis="0 -1 0" solreflimit="0.004 1" solimplimit="0.95 0.99 0.001"/>
     <geom contype="0" conaffinity="0" rgba="0.85 0.78 0.68 1"/>
     <site size="0.006" rgba="0.2 0.2 0.2 1"/>
     <tendon width="0.005" rgba="0.75 0.15 0.15 1"/>
@@ -79,7 +79,7 @@
 
   <equality>
     <joint name="elbow_bisector" joint1="elbow_lower" joint2="elbow_upper" polycoef="0 1 0 0 0"
-           solref="0.002 1"/>
+           solref="0.002 1" solimp="0.999 0.9999 0.001"/>
   </equality>
 
   <tendon>

@@ -11,14 +11,19 @@ callback sets ``act_dot`` to the *step-averaged* derivative ``(x(t+h) − x(t))/
 ``x(t+h)`` comes from :func:`ptl_mj.muscle._advance` (stiffness-adaptive RK4 with the tendon
 length moving at its current velocity). So the stiff fiber ODE is integrated accurately while
 MuJoCo integrates the rigid bodies; the tendon force applied over the step is ``F^T`` at its
-start. Each muscle's dynamics callback is one compiled call; its tendon force waits in
-``mjData.userdata[id]`` for the bias callback, which MuJoCo calls after all dynamics callbacks
-of the same evaluation.
+start. Each muscle's dynamics callback computes its muscle; its tendon force waits in
+``mjData.userdata[4 + id]`` for the bias callback, which MuJoCo calls after all dynamics
+callbacks of the same evaluation.
 
-``userdata[nu:nu+4]`` records the first invalid muscle state (``id + 1``, ``a``, ``lce``,
-``lMT``): a non-finite value, or a fiber length outside (0, 10·lopt]. That muscle then gets
-zero force and rates so MuJoCo stays finite, and :meth:`ptl_mj.arm.Physics.step` raises
+``userdata[0:4]`` records the first invalid muscle state (``id + 1``, ``a``, ``lce``, ``lMT``):
+a non-finite value, or a fiber length outside (0, 10·lopt]. That muscle then gets zero force
+and rates so MuJoCo stays finite, and :meth:`ptl_mj.arm.Physics.step` raises
 :class:`MuscleStateError`.
+
+Speed: the callbacks are Numba ``cfunc``s that read the raw structs at offsets found by
+:mod:`ptl_mj._cstruct`, so a step costs no Python calls. Where those offsets cannot be
+established, Python callbacks calling the same compiled kernel are used instead
+(``backend()`` says which); both give bit-identical results (tested).
 """
 
 from __future__ import annotations
@@ -27,11 +32,13 @@ import math
 
 import mujoco
 import numba
+from numba import carray, types
 
+from ptl_mj import _cstruct
 from ptl_mj.muscle import _advance, _rates
 
 USER = int(mujoco.mjtDyn.mjDYN_USER)
-ERROR_SLOTS = 4
+ERROR_SLOTS = 4  # userdata[0:4]; tendon forces follow at userdata[4 + id]
 
 
 class MuscleStateError(FloatingPointError):
@@ -51,17 +58,16 @@ def _actuate(i, dynprm, biasprm, actadr, act, length, velocity, ctrl, act_dot, u
     if ok:
         act_dot[j] = (a1 - a) / h
         act_dot[j + 1] = (lce1 - lce) / h
-        userdata[i] = force
+        userdata[ERROR_SLOTS + i] = force
     else:
         act_dot[j] = 0.0
         act_dot[j + 1] = 0.0
-        userdata[i] = 0.0
-        err = dynprm.shape[0]
-        if userdata[err] == 0.0:
-            userdata[err] = i + 1
-            userdata[err + 1] = a
-            userdata[err + 2] = lce
-            userdata[err + 3] = lmt
+        userdata[ERROR_SLOTS + i] = 0.0
+        if userdata[0] == 0.0:
+            userdata[0] = i + 1
+            userdata[1] = a
+            userdata[2] = lce
+            userdata[3] = lmt
 
 
 @numba.njit(cache=True)
@@ -73,20 +79,72 @@ def tendon_forces_at(dyntype, dynprm, biasprm, actadr, act, length, out):
             out[i] = _rates(dynprm[i], biasprm[i], act[j], act[j + 1], length[i], 0.0)[2]
 
 
-def _act_dyn(m, d, i):
+# -- Python callbacks (fallback)
+def _py_act_dyn(m, d, i):
     _actuate(i, m.actuator_dynprm, m.actuator_biasprm, m.actuator_actadr, d.act, d.actuator_length,
              d.actuator_velocity, d.ctrl, d.act_dot, d.userdata, m.opt.timestep)
     return 0.0
 
 
-def _act_bias(m, d, i):
-    return -d.userdata[i]
+def _py_act_bias(m, d, i):
+    return -d.userdata[ERROR_SLOTS + i]
 
 
-def install() -> None:
-    """Point MuJoCo's (process-global) actuator callbacks at the Thelen muscles."""
-    mujoco.set_mjcb_act_dyn(_act_dyn)
-    mujoco.set_mjcb_act_bias(_act_bias)
+# -- C callbacks
+def _compile_cfuncs(off):
+    f64p, i32p = _cstruct.load_f64_ptr, _cstruct.load_i32_ptr
+    load_f64 = _cstruct.load_f64
+    o_dyn, o_bias, o_adr = off["m.actuator_dynprm"], off["m.actuator_biasprm"], off["m.actuator_actadr"]
+    o_h = off["m.timestep"]
+    o_act, o_dot, o_len = off["d.act"], off["d.act_dot"], off["d.actuator_length"]
+    o_vel, o_ctrl, o_ud = off["d.actuator_velocity"], off["d.ctrl"], off["d.userdata"]
+    sig = types.float64(types.voidptr, types.voidptr, types.int32)
+
+    @numba.cfunc(sig)
+    def act_dyn(m, d, i):
+        n = i + 1  # arrays are only indexed up to actuator i (and act up to actadr[i] + 1)
+        actadr = carray(i32p(m, o_adr), (n,))
+        na = actadr[i] + 2
+        _actuate(i, carray(f64p(m, o_dyn), (n, 10)), carray(f64p(m, o_bias), (n, 10)), actadr,
+                 carray(f64p(d, o_act), (na,)), carray(f64p(d, o_len), (n,)), carray(f64p(d, o_vel), (n,)),
+                 carray(f64p(d, o_ctrl), (n,)), carray(f64p(d, o_dot), (na,)),
+                 carray(f64p(d, o_ud), (ERROR_SLOTS + n,)), load_f64(m, o_h))
+        return 0.0
+
+    @numba.cfunc(sig)
+    def act_bias(m, d, i):
+        return -carray(f64p(d, o_ud), (ERROR_SLOTS + i + 1,))[ERROR_SLOTS + i]
+
+    return act_dyn, act_bias
+
+
+_BACKEND = {}
+
+
+def backend() -> str:
+    """``"cfunc"`` (C-speed callbacks) or ``"python"`` (fallback)."""
+    if not _BACKEND:
+        off = _cstruct.offsets()
+        if off is None:
+            _BACKEND.update(name="python", dyn=_py_act_dyn, bias=_py_act_bias)
+        else:
+            dyn, bias = _compile_cfuncs(off)
+            _BACKEND.update(name="cfunc", dyn=dyn.ctypes, bias=bias.ctypes, keep=(dyn, bias))
+    return _BACKEND["name"]
+
+
+def install(python: bool = False) -> None:
+    """Point MuJoCo's (process-global) actuator callbacks at the Thelen muscles.
+
+    ``python=True`` forces the Python callbacks (for testing the two against each other).
+    """
+    if python:
+        mujoco.set_mjcb_act_dyn(_py_act_dyn)
+        mujoco.set_mjcb_act_bias(_py_act_bias)
+        return
+    backend()
+    mujoco.set_mjcb_act_dyn(_BACKEND["dyn"])
+    mujoco.set_mjcb_act_bias(_BACKEND["bias"])
 
 
 def uninstall() -> None:
@@ -119,16 +177,15 @@ def check_model(model) -> None:
 
 def clear_error(model, data) -> None:
     """Forget a recorded invalid state (after the state has been set anew)."""
-    data.userdata[model.nu:model.nu + ERROR_SLOTS] = 0.0
+    data.userdata[:ERROR_SLOTS] = 0.0
 
 
 def raise_if_invalid(model, data) -> None:
     """Raise :class:`MuscleStateError` (and clear the record) if a muscle state went bad."""
-    err = model.nu
-    if data.userdata[err] != 0.0:
-        i = int(data.userdata[err]) - 1
-        a, lce, lmt = data.userdata[err + 1:err + 4]
-        data.userdata[err:err + ERROR_SLOTS] = 0.0
+    if data.userdata[0] != 0.0:
+        i = int(data.userdata[0]) - 1
+        a, lce, lmt = data.userdata[1:ERROR_SLOTS]
+        data.userdata[:ERROR_SLOTS] = 0.0
         raise MuscleStateError(
             f"muscle {model.actuator(i).name!r} has an invalid state at t = {data.time:.4f} s: "
             f"activation {a:g}, fiber length {lce:g} m, musculotendon length {lmt:g} m "

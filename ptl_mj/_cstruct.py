@@ -1,0 +1,102 @@
+"""Field offsets of MuJoCo's mjModel/mjData structs, found by probing, for C-speed callbacks.
+
+The muscle callbacks run once per muscle per step, so Python call overhead would dominate
+the step (measured: ~18 µs vs ~4 µs with these). Numba ``cfunc`` callbacks receive raw
+``mjModel*``/``mjData*`` pointers; this module finds where the fields they need sit inside
+those structs by compiling a probe model with distinctive values and searching the struct
+memory for them (every field must be found at the same place in two different probes). If
+that fails for any field, :func:`offsets` returns ``None`` and :mod:`ptl_mj.actuation` falls back to
+Python callbacks.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import mujoco
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core.extending import intrinsic
+
+_PROBE = """<mujoco><option timestep="{dt}"/><size nuserdata="{nud}"/>
+<worldbody><body><joint name="j"/><geom size="0.1" mass="1"/></body>{extra}</worldbody>
+<actuator>{acts}</actuator>{sensors}</mujoco>"""
+# The second probe has parts the first lacks, so that zero-sized arrays (whose pointers
+# coincide with their neighbours') differ between the two.
+_EXTRA = '<body name="mocap" mocap="true"><geom size="0.1" contype="0" conaffinity="0"/></body>'
+_SENSORS = '<sensor><jointpos joint="j"/></sensor>'
+
+MODEL_PTRS = ("actuator_dynprm", "actuator_biasprm", "actuator_actadr")
+DATA_PTRS = ("act", "act_dot", "actuator_length", "actuator_velocity", "ctrl", "userdata")
+_SCAN_MODEL_WORDS = 4096  # mjModel is ~10 kB
+_SCAN_DATA_WORDS = 262144  # mjData is ~170 kB (solver statistics live inline)
+
+
+def _probe(nu, na, nud, dt, extra):
+    acts = "".join('<general joint="j" dyntype="integrator"/>' if k < na else '<general joint="j"/>'
+                   for k in range(nu))
+    xml = _PROBE.format(dt=dt, nud=nud, acts=acts, extra=_EXTRA if extra else "",
+                        sensors=_SENSORS if extra else "")
+    m = mujoco.MjModel.from_xml_string(xml)
+    return m, mujoco.MjData(m)
+
+
+def _hits(base, nwords, value, ctype):
+    words = np.ctypeslib.as_array((ctype * nwords).from_address(base))
+    return {int(k) * ctypes.sizeof(ctype) for k in np.nonzero(words == value)[0]}
+
+
+def _candidates(m, d):
+    found = {}
+    for name in MODEL_PTRS:
+        found["m." + name] = _hits(m._address, _SCAN_MODEL_WORDS, getattr(m, name).ctypes.data, ctypes.c_uint64)
+    found["m.timestep"] = _hits(m._address, _SCAN_MODEL_WORDS, m.opt.timestep, ctypes.c_double)
+    for name in DATA_PTRS:
+        found["d." + name] = _hits(d._address, _SCAN_DATA_WORDS, getattr(d, name).ctypes.data, ctypes.c_uint64)
+    return found
+
+
+def offsets() -> dict | None:
+    """Byte offsets of the fields the muscle callbacks use, or None if probing is ambiguous."""
+    try:
+        first = _candidates(*_probe(nu=7, na=3, nud=37, dt=0.00123456789012, extra=False))
+        second = _candidates(*_probe(nu=11, na=5, nud=53, dt=0.00098765432109, extra=True))
+    except Exception:  # noqa: BLE001 - any failure means: use the Python callbacks
+        return None
+    result = {}
+    for key in first:
+        if key == "m.timestep":
+            common = first[key] & second[key]
+            if len(common) != 1:
+                return None
+            result[key] = common.pop()
+        else:
+            # Arrays are laid out in declaration order, so zero-sized arrays declared just before
+            # a field share its pointer: the field is the last hit.
+            if not first[key] or max(first[key]) != max(second[key], default=None):
+                return None
+            result[key] = max(first[key])
+    return result
+
+
+def _loader(elem_type, llvm_elem, pointer=True):
+    @intrinsic
+    def load(typingctx, base, offset):
+        ret = types.CPointer(elem_type) if pointer else elem_type
+        sig = ret(types.voidptr, types.int64)
+
+        def codegen(context, builder, signature, args):
+            addr = builder.add(builder.ptrtoint(args[0], ir.IntType(64)), args[1])
+            target = ir.PointerType(llvm_elem) if pointer else llvm_elem
+            return builder.load(builder.inttoptr(addr, ir.PointerType(target)))
+
+        return sig, codegen
+
+    return load
+
+
+load_f64_ptr = _loader(types.float64, ir.DoubleType())
+load_i32_ptr = _loader(types.int32, ir.IntType(32))
+load_i32 = _loader(types.int32, ir.IntType(32), pointer=False)
+load_f64 = _loader(types.float64, ir.DoubleType(), pointer=False)
