@@ -20,7 +20,10 @@
 -->
 <mujoco model="ptl_arm">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.001" integrator="Euler" gravity="0 0 -9.81"/>
+  <option timestep="0.001" integrator="Euler" gravity="0 0 -9.81">
+    <!-- keep the state when MuJoCo finds it invalid, so the error can name the muscle -->
+    <flag autoreset="disable"/>
+  </option>
   <size nuserdata="8"/>
 
   <visual>

@@ -30,7 +30,7 @@ _SENSORS = '<sensor><jointpos joint="j"/></sensor>'
 MODEL_PTRS = ("actuator_dynprm", "actuator_biasprm", "actuator_actadr")
 DATA_PTRS = ("act", "act_dot", "actuator_length", "actuator_velocity", "ctrl", "userdata")
 _SCAN_MODEL_WORDS = 4096  # mjModel is ~10 kB
-_SCAN_DATA_WORDS = 262144  # mjData is ~170 kB (solver statistics live inline)
+_SCAN_DATA_WORDS = 32768  # mjData is ~160 kB (solver statistics live inline)
 
 
 def _probe(nu, na, nud, dt, extra):
@@ -66,18 +66,26 @@ def offsets() -> dict | None:
         return None
     result = {}
     for key in first:
-        if key == "m.timestep":
-            common = first[key] & second[key]
-            if len(common) != 1:
-                return None
-            result[key] = common.pop()
-        else:
-            # Arrays are laid out in declaration order, so zero-sized arrays declared just before
-            # a field share its pointer: the field is the last hit.
-            if not first[key] or max(first[key]) != max(second[key], default=None):
-                return None
-            result[key] = max(first[key])
+        a, b = _first_run(first[key]), _first_run(second[key])
+        if a is None or a != b:
+            return None
+        result[key] = a
     return result
+
+
+def _first_run(hits):
+    """The field's offset among the hits: the end of the first run of adjacent words.
+
+    Arrays are laid out in declaration order, so zero-sized arrays declared just before a field
+    share its pointer (adjacent hits ending at the field). Later hits can be memory past the
+    struct's end that happens to hold the same value, so only the first run counts.
+    """
+    if not hits:
+        return None
+    offset = min(hits)
+    while offset + 8 in hits:
+        offset += 8
+    return offset
 
 
 def _loader(elem_type, llvm_elem, pointer=True):

@@ -180,7 +180,7 @@ def clear_error(model, data) -> None:
     data.userdata[:ERROR_SLOTS] = 0.0
 
 
-def raise_if_invalid(model, data) -> None:
+def raise_if_invalid(model, data, cause=None) -> None:
     """Raise :class:`MuscleStateError` (and clear the record) if a muscle state went bad."""
     if data.userdata[0] != 0.0:
         i = int(data.userdata[0]) - 1
@@ -189,4 +189,4 @@ def raise_if_invalid(model, data) -> None:
         raise MuscleStateError(
             f"muscle {model.actuator(i).name!r} has an invalid state at t = {data.time:.4f} s: "
             f"activation {a:g}, fiber length {lce:g} m, musculotendon length {lmt:g} m "
-            f"(non-finite, or fiber length outside (0, 10 x optimal])")
+            f"(non-finite, or fiber length outside (0, 10 x optimal])") from cause

@@ -15,6 +15,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from dm_control import mujoco as dm_mujoco
+from dm_control.rl.control import PhysicsError
 
 from ptl_mj import actuation
 from ptl_mj.muscle import equilibrium, params_from_model
@@ -229,7 +230,13 @@ class Physics(dm_mujoco.Physics):
 
     # -- stepping and state
     def step(self, nstep: int = 1) -> None:
-        super().step(nstep)
+        """Advance ``nstep`` steps; raises :class:`~ptl_mj.actuation.MuscleStateError` naming the
+        muscle whose state turned non-finite or diverged."""
+        try:
+            super().step(nstep)
+        except PhysicsError as err:  # e.g. NaN accelerations: name the muscle if one caused it
+            actuation.raise_if_invalid(self.model.ptr, self.data.ptr, cause=err)
+            raise
         actuation.raise_if_invalid(self.model.ptr, self.data.ptr)
 
     def reset(self, keyframe_id=None) -> None:

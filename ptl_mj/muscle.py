@@ -313,7 +313,9 @@ def simulate(
     ``excitation(t)`` is sampled at t_k = k·dt and held on [t_k, t_k+1) (right-continuous);
     values outside [0, 1] or NaN raise ``ValueError`` (they are rejected, not clipped).
     ``mtu_length(t)`` (m) is sampled at t_k and at half steps. Returns ``time``, ``activation``
-    (the state), ``fiber_length`` (m) and ``tendon_force`` (N), sampled at 0, dt, ..., duration.
+    (ā = the state clamped to [a_min, 1], as OpenSim's ``getActivation``), ``fiber_length`` (m)
+    and ``tendon_force`` (N), sampled at 0, dt, ..., duration. ``activation`` and
+    ``fiber_length`` set the initial state.
     """
     dt, duration = _finite("dt", dt), _finite("duration", duration)
     if dt <= 0 or duration <= 0:
@@ -340,6 +342,7 @@ def simulate(
         k = int(np.argmax(~np.isfinite(out["tendon_force"] + out["fiber_length"] + out["activation"])))
         raise FloatingPointError(f"muscle state diverged at t = {time[k]:g} s "
                                  f"(activation {out['activation'][k]}, fiber length {out['fiber_length'][k]} m)")
+    out["activation"] = np.clip(out["activation"], params.minimum_activation, 1.0)
     return {"time": time, **out}
 
 

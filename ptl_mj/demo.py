@@ -1,0 +1,43 @@
+"""A short simulation of the muscle arm: ``python -m ptl_mj.demo [--duration S] [--excitation U U U U]``.
+
+Starts hanging at rest, applies constant excitations (default: flex shoulder and elbow) and
+prints joint angles, hand position and the four tendon forces.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ptl_mj.arm import MUSCLES, load_physics
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.demo", description=__doc__)
+    parser.add_argument("--duration", type=float, default=2.0, help="simulated seconds (default 2)")
+    parser.add_argument("--excitation", type=float, nargs=4, default=[0.4, 0.05, 0.3, 0.05],
+                        metavar="U", help="excitations in [0, 1], order: " + ", ".join(MUSCLES))
+    args = parser.parse_args(argv)
+    if not args.duration > 0:
+        parser.error("--duration must be > 0")
+    physics = load_physics()
+    try:
+        physics.set_excitation(args.excitation)
+    except ValueError as err:
+        parser.error(str(err))
+    steps = int(round(args.duration / physics.timestep()))
+    every = max(1, steps // 10)
+    names = "".join(f"{n:>19}" for n in MUSCLES)
+    print(f"{'t (s)':>6} {'θ1 (rad)':>9} {'θ2 (rad)':>9} {'hand x,z (m)':>15}{names}   [tendon force, N]")
+    for k in range(steps + 1):
+        if k % every == 0 or k == steps:
+            x, z = physics.hand_position()
+            th1, th2 = physics.joint_angles()
+            forces = "".join(f"{f:19.1f}" for f in physics.tendon_forces())
+            print(f"{physics.data.time:6.3f} {th1:9.4f} {th2:9.4f} {x:7.3f},{z:7.3f}{forces}")
+        if k < steps:
+            physics.step()
+    physics.free()
+
+
+if __name__ == "__main__":
+    main()

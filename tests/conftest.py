@@ -1,0 +1,10 @@
+import pytest
+
+from ptl_mj.arm import load_physics
+
+
+@pytest.fixture
+def physics():
+    p = load_physics()
+    yield p
+    p.free()
