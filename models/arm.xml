@@ -31,9 +31,13 @@
     <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/>
   </visual>
 
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="1 1 1" rgb2="0.82 0.85 0.9" width="64" height="64"/>
+  </asset>
+
   <default>
     <joint type="hinge" axis="0 -1 0" solreflimit="0.004 1" solimplimit="0.95 0.99 0.001"/>
-    <geom contype="0" conaffinity="0" rgba="0.85 0.78 0.68 1"/>
+    <geom contype="0" conaffinity="0" rgba="0.85 0.78 0.68 0.45"/>
     <site size="0.006" rgba="0.2 0.2 0.2 1"/>
     <tendon width="0.005" rgba="0.75 0.15 0.15 1"/>
     <general ctrlrange="0 1" dyntype="user" actdim="2" gaintype="fixed" gainprm="0" biastype="user"/>
@@ -41,9 +45,9 @@
 
   <worldbody>
     <light pos="0.2 -1 1" dir="0 1 -1"/>
-    <camera name="side" pos="0.15 -1.5 -0.2" xyaxes="1 0 0 0 0 1"/>
+    <camera name="side" pos="0.15 -1.3 -0.27" xyaxes="1 0 0 0 0 1"/>
     <camera name="wide" pos="0.1 -2.2 -0.15" xyaxes="1 0 0 0 0 1"/>
-    <geom name="trunk" type="box" pos="-0.09 0 -0.05" size="0.06 0.08 0.2" rgba="0.6 0.6 0.65 1"/>
+    <geom name="trunk" type="box" pos="-0.09 0 -0.05" size="0.06 0.08 0.2" rgba="0.6 0.6 0.65 0.6"/>
 
     <!-- muscle 1 origin: on the trunk, l11 from the shoulder, perpendicular to the hanging arm -->
     <site name="shoulder_flexor_origin" pos="0.05 0 0"/>
@@ -53,7 +57,7 @@
     <body name="upper_arm">
       <joint name="shoulder" range="-0.35 1.57"/>
       <inertial pos="0 0 -0.15" mass="2.0" diaginertia="0.015 0.015 0.000625"/>
-      <geom name="upper_arm" type="capsule" fromto="0 0 0 0 0 -0.3" size="0.025"/>
+      <geom name="upper_arm" type="capsule" fromto="0 0 0 0 0 -0.3" size="0.018"/>
       <site name="shoulder_flexor_insertion" pos="0 0 -0.25"/>
       <site name="shoulder_extensor_insertion" pos="0 0 -0.22"/>
       <!-- elbow muscles' origins, l31 = l41 above the elbow -->
@@ -70,7 +74,7 @@
         <body name="forearm">
           <joint name="elbow_lower" range="0 1.3"/>
           <inertial pos="0 0 -0.15" mass="1.8" diaginertia="0.0135 0.0135 0.00036"/>
-          <geom name="forearm" type="capsule" fromto="0 0 0 0 0 -0.3" size="0.02"/>
+          <geom name="forearm" type="capsule" fromto="0 0 0 0 0 -0.3" size="0.015"/>
           <!-- elbow muscles' insertions, l32 = l31 and l42 = l41 below the elbow -->
           <site name="elbow_flexor_insertion" pos="0 0 -0.12"/>
           <site name="elbow_extensor_insertion" pos="0 0 -0.12"/>

@@ -1,7 +1,8 @@
 """A short simulation of the muscle arm: ``python -m ptl_mj.demo [--duration S] [--excitation U U U U]``.
 
 Starts hanging at rest, applies constant excitations (default: flex shoulder and elbow) and
-prints joint angles, hand position and the four tendon forces.
+prints joint angles, hand position and the four tendon forces. ``--figure PATH`` instead
+renders the arm off screen at rest and flexed (the README's picture).
 """
 
 from __future__ import annotations
@@ -16,7 +17,10 @@ def main(argv=None) -> None:
     parser.add_argument("--duration", type=float, default=2.0, help="simulated seconds (default 2)")
     parser.add_argument("--excitation", type=float, nargs=4, default=[0.4, 0.05, 0.3, 0.05],
                         metavar="U", help="excitations in [0, 1], order: " + ", ".join(MUSCLES))
+    parser.add_argument("--figure", metavar="PATH", help="render the arm to a PNG and exit")
     args = parser.parse_args(argv)
+    if args.figure:
+        return render_figure(args.figure)
     if not args.duration > 0:
         parser.error("--duration must be > 0")
     physics = load_physics()
@@ -37,6 +41,20 @@ def main(argv=None) -> None:
         if k < steps:
             physics.step()
     physics.free()
+
+
+def render_figure(path: str) -> None:
+    import mediapy
+    import numpy as np
+
+    physics = load_physics()
+    frames = []
+    for pose in ((0.0, 0.0), (0.8, 1.2)):
+        physics.set_joint_angles(pose)
+        frames.append(physics.render(height=480, width=480, camera_id="side"))
+    mediapy.write_image(path, np.concatenate(frames, axis=1))
+    physics.free()
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,48 @@
+"""Install from a wheel and use the bundled MJCF from outside the repository; the CLIs run."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_wheel_ships_the_model(tmp_path):
+    wheels, target = tmp_path / "wheels", tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+                    "-w", str(wheels), str(ROOT)], check=True)
+    wheel = next(wheels.glob("ptl_mj-*.whl"))
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target),
+                    str(wheel)], check=True)
+    code = ("import ptl_mj, ptl_mj.arm as a; p = a.load_physics(); p.step(); "
+            "print(ptl_mj.__file__); print(a.model_path()); p.free()")
+    env = dict(os.environ, PYTHONPATH=str(target))
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, check=True,
+                         capture_output=True, text=True).stdout.split()
+    assert out[0].startswith(str(target)) and out[1].startswith(str(target))
+    assert out[1].endswith("ptl_mj/models/arm.xml")
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", *args], cwd=ROOT, check=True, capture_output=True, text=True)
+
+
+def test_demo_prints_forces_and_exits_cleanly():
+    done = _run("ptl_mj.demo", "--duration", "0.3")
+    assert "shoulder_flexor" in done.stdout and "tendon force" in done.stdout
+    assert "Traceback" not in done.stderr and "cannot schedule" not in done.stderr
+
+
+def test_demo_rejects_bad_excitation():
+    done = subprocess.run([sys.executable, "-m", "ptl_mj.demo", "--excitation", "2", "0", "0", "0"],
+                          cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 2 and "excitation must lie in [0, 1]" in done.stderr
+
+
+def test_step_benchmark_prints_json():
+    done = _run("ptl_mj.bench", "step", "--steps", "300", "--repeats", "1")
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert set(result) == {"muscle_us", "motor_us", "ratio"}
+    assert result["muscle_us"] > 0 and result["motor_us"] > 0
