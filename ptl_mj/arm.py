@@ -208,7 +208,9 @@ class Physics(dm_mujoco.Physics):
         self.data.ctrl[self._ids()[4]] = u
 
     def set_joint_angles(self, theta) -> None:
-        """Pose the arm at rest at (θ1, θ2) rad (both elbow halves), kinematics recomputed."""
+        """Pose the arm at rest at (θ1, θ2) rad (both elbow halves), kinematics recomputed.
+
+        Fiber lengths are left as they were; call :meth:`equilibrate_muscles` to settle them."""
         theta = np.asarray(theta, dtype=float)
         if theta.shape != (2,) or not np.isfinite(theta).all():
             raise ValueError(f"joint angles need 2 finite values in rad, got {theta.tolist()}")
@@ -243,6 +245,13 @@ class Physics(dm_mujoco.Physics):
         """MuJoCo's reset, then muscles in equilibrium at the initial pose."""
         super().reset(keyframe_id)
         self.equilibrate_muscles()
+
+    def copy(self, share_model: bool = False) -> "Physics":
+        """A copy that steps bit-identically to this physics (derived quantities recomputed:
+        dm_control's copy does not carry all of them, and the next step relies on them)."""
+        new = super().copy(share_model)
+        new.forward()
+        return new
 
     def get_state(self) -> np.ndarray:
         """The full integration state (``mjSTATE_INTEGRATION``: includes the solver's warm start)."""

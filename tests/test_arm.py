@@ -115,6 +115,18 @@ def test_get_state_set_state_reproduces_bit_for_bit(physics):
     np.testing.assert_array_equal(run(), first)
 
 
+def test_copy_steps_identically(physics):
+    physics.set_excitation([0.5, 0.1, 0.3, 0.1])
+    for _ in range(100):
+        physics.step()
+    twin = physics.copy()
+    for _ in range(200):
+        physics.step()
+        twin.step()
+    np.testing.assert_array_equal(twin.get_state(), physics.get_state())
+    twin.free()
+
+
 def test_interleaved_instances_match_each_alone():
     a, b, alone = load_physics(), load_physics(), load_physics()
     ua, ub = np.array([0.6, 0.1, 0.2, 0.3]), np.array([0.1, 0.5, 0.7, 0.0])
