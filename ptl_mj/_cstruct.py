@@ -29,8 +29,17 @@ _SENSORS = '<sensor><jointpos joint="j"/></sensor>'
 
 MODEL_PTRS = ("actuator_dynprm", "actuator_biasprm", "actuator_actadr")
 DATA_PTRS = ("act", "act_dot", "actuator_length", "actuator_velocity", "ctrl", "userdata")
-_SCAN_MODEL_WORDS = 4096  # mjModel is ~10 kB
-_SCAN_DATA_WORDS = 32768  # mjData is ~160 kB (solver statistics live inline)
+
+
+def _allocation_words(address: int) -> int:
+    """8-byte words in the heap block at ``address`` (glibc ``malloc_usable_size``).
+
+    Scanning stays inside the struct's own allocation: mjData (~160 kB) is mmap-ed, so reading
+    past its end could touch unmapped memory. Without glibc this raises and the probe fails.
+    """
+    size = ctypes.CDLL(None).malloc_usable_size
+    size.restype, size.argtypes = ctypes.c_size_t, [ctypes.c_void_p]
+    return int(size(address)) // 8
 
 
 def _probe(nu, na, nud, dt, extra):
@@ -42,18 +51,18 @@ def _probe(nu, na, nud, dt, extra):
     return m, mujoco.MjData(m)
 
 
-def _hits(base, nwords, value, ctype):
-    words = np.ctypeslib.as_array((ctype * nwords).from_address(base))
+def _hits(base, value, ctype):
+    words = np.ctypeslib.as_array((ctype * _allocation_words(base)).from_address(base))
     return {int(k) * ctypes.sizeof(ctype) for k in np.nonzero(words == value)[0]}
 
 
 def _candidates(m, d):
     found = {}
     for name in MODEL_PTRS:
-        found["m." + name] = _hits(m._address, _SCAN_MODEL_WORDS, getattr(m, name).ctypes.data, ctypes.c_uint64)
-    found["m.timestep"] = _hits(m._address, _SCAN_MODEL_WORDS, m.opt.timestep, ctypes.c_double)
+        found["m." + name] = _hits(m._address, getattr(m, name).ctypes.data, ctypes.c_uint64)
+    found["m.timestep"] = _hits(m._address, m.opt.timestep, ctypes.c_double)
     for name in DATA_PTRS:
-        found["d." + name] = _hits(d._address, _SCAN_DATA_WORDS, getattr(d, name).ctypes.data, ctypes.c_uint64)
+        found["d." + name] = _hits(d._address, getattr(d, name).ctypes.data, ctypes.c_uint64)
     return found
 
 
