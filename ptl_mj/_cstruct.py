@@ -1,7 +1,7 @@
 """Field offsets of MuJoCo's mjModel/mjData structs, found by probing, for C-speed callbacks.
 
 The muscle callbacks run once per muscle per step, so Python call overhead would dominate
-the step (measured: ~18 µs vs ~4 µs with these). Numba ``cfunc`` callbacks receive raw
+the step (measured: 18 µs per step with Python callbacks, 5 µs with these). Numba ``cfunc`` callbacks receive raw
 ``mjModel*``/``mjData*`` pointers; this module finds where the fields they need sit inside
 those structs by compiling a probe model with distinctive values and searching the struct
 memory for them (every field must be found at the same place in two different probes). If
@@ -115,5 +115,4 @@ def _loader(elem_type, llvm_elem, pointer=True):
 
 load_f64_ptr = _loader(types.float64, ir.DoubleType())
 load_i32_ptr = _loader(types.int32, ir.IntType(32))
-load_i32 = _loader(types.int32, ir.IntType(32), pointer=False)
 load_f64 = _loader(types.float64, ir.DoubleType(), pointer=False)
