@@ -14,6 +14,7 @@ import time
 import mujoco
 import numpy as np
 
+from ptl_mj import actuation
 from ptl_mj.arm import callbacks_suspended, load_physics, model_path
 
 
@@ -35,10 +36,12 @@ def _time_steps(model, data, steps: int, ctrl: np.ndarray) -> float:
     return (time.perf_counter() - start) / steps * 1e6
 
 
-def bench_step(steps: int, repeats: int) -> dict:
+def bench_step(steps: int, repeats: int, python_callbacks: bool = False) -> dict:
     physics = load_physics()
     muscle_m, muscle_d = physics.model.ptr, physics.data.ptr
-    motor_m = motor_model()
+    motor_m = motor_model()  # compiling reinstalls the default callbacks
+    if python_callbacks:
+        actuation.install(python=True)
     motor_d = mujoco.MjData(motor_m)
     ctrl = np.array([0.3, 0.1, 0.2, 0.1])
     _time_steps(muscle_m, muscle_d, 200, ctrl)  # warm up (JIT, caches)
@@ -63,10 +66,12 @@ def main(argv=None) -> None:
     step = sub.add_parser("step", help="µs per physics step, muscles vs motors")
     step.add_argument("--steps", type=int, default=5000, help="steps per timing (default 5000)")
     step.add_argument("--repeats", type=int, default=5, help="interleaved repeats; the best is kept (default 5)")
+    step.add_argument("--python-callbacks", action="store_true",
+                      help="time the Python fallback callbacks instead of the C ones")
     args = parser.parse_args(argv)
     if args.steps <= 0 or args.repeats <= 0:
         parser.error("--steps and --repeats must be positive")
-    result = bench_step(args.steps, args.repeats)
+    result = bench_step(args.steps, args.repeats, args.python_callbacks)
     print(f"muscle arm: {result['muscle_us']:.2f} us/step   motor arm: {result['motor_us']:.2f} us/step   "
           f"ratio: {result['ratio']:.2f}")
     print(json.dumps(result))
