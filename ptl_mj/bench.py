@@ -28,8 +28,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ptl_mj import actuation
-from ptl_mj.arm import callbacks_suspended, load_physics, model_path
+from ptl_mj.physics import actuation
+from ptl_mj.physics.arm import callbacks_suspended, load_physics, model_path
 
 
 def motor_model() -> mujoco.MjModel:
@@ -117,9 +117,9 @@ def bench_train(steps: int, config: str = "ptl_noise") -> dict:
     import resource
     import tempfile
 
-    from ptl_mj import config as configs
-    from ptl_mj import train
-    from ptl_mj.qnet import OnlineUpdate, QNetwork, td_update
+    from ptl_mj.learn import config as configs
+    from ptl_mj.learn import train
+    from ptl_mj.learn.qnet import OnlineUpdate, QNetwork, td_update
 
     cfg = copy.deepcopy(configs.load(config))
     T = configs.steps(cfg)
@@ -157,8 +157,8 @@ def bench_runs(runs: int, steps: int, threads: int, config: str = "ptl_noise") -
     ``threads`` threads (the experiment's way) and one after another, in one process."""
     import tempfile
 
-    from ptl_mj import config as configs
-    from ptl_mj import experiment
+    from ptl_mj.learn import config as configs
+    from ptl_mj.learn import experiment
 
     base = configs.load(config)
     T = configs.steps(base)
@@ -207,7 +207,7 @@ def main(argv=None) -> None:
     if args.what == "render":
         if not args.seconds > 0:
             parser.error("--seconds must be positive")
-        from ptl_mj.render import benchmark
+        from ptl_mj.viz.render import benchmark
 
         result = benchmark(args.seconds, args.preset)
         print(f"render: {result['frames']} frames ({result['size']}, preset {result['preset']}) in "

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from ptl_mj.arm import MUSCLES, load_physics
+from ptl_mj.physics.arm import MUSCLES, load_physics
 
 
 def main(argv=None) -> None:

@@ -35,6 +35,6 @@ if ! "$py" -c "import torch" 2>/dev/null; then
   echo "setup: installing torch (CPU build)"
   "$py" -m pip install -q "torch==2.13.0" 2>&1 | grep -v "^WARNING: Location" || true
 fi
-echo "setup: installing ptl-mj and its test dependencies"
-"$py" -m pip install -q -e ".[test]" 2>&1 | grep -v "^WARNING: Location" || true
-"$py" -c "import ptl_mj.arm, opensim, torch" || { echo "setup: install failed" >&2; exit 1; }
+echo "setup: installing ptl-mj and its test dependencies (extras test, ray, gym)"
+"$py" -m pip install -q -e ".[test,ray,gym]" 2>&1 | grep -v "^WARNING: Location" || true
+"$py" -c "import ptl_mj.physics.arm, opensim, torch, ray.tune, optuna, gymnasium, stable_baselines3, hypothesis" || { echo "setup: install failed" >&2; exit 1; }

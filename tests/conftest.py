@@ -1,6 +1,6 @@
 import pytest
 
-from ptl_mj.arm import load_physics
+from ptl_mj.physics.arm import load_physics
 
 
 @pytest.fixture

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from ptl_mj import actuation
-from ptl_mj.arm import MUSCLES, Geometry, load_physics, model_path
-from ptl_mj.muscle import params_from_model
+from ptl_mj.physics import actuation
+from ptl_mj.physics.arm import MUSCLES, Geometry, load_physics, model_path
+from ptl_mj.physics.muscle import params_from_model
 
 
 def _excitation(k):

@@ -1,4 +1,4 @@
-"""Computed muscle control (ptl_mj.cmc): tracking, the muscle model it inverts, static
+"""Computed muscle control (ptl_mj.control.cmc): tracking, the muscle model it inverts, static
 optimisation, saturation, the untouched simulation, and the command line."""
 
 import json
@@ -11,9 +11,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from ptl_mj import cmc
-from ptl_mj.muscle import _dlce_norm
-from ptl_mj.rollout import load_trajectory, record_episode
+from ptl_mj.control import cmc
+from ptl_mj.physics.muscle import dlce_norm
+from ptl_mj.rundir import load_trajectory
+from ptl_mj.suite.rollout import record_episode
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -89,13 +90,13 @@ def test_infeasible_goal_reports_saturation_not_nan():
 # -- the muscle model and the optimiser
 
 def test_force_velocity_inverts_thelen():
-    """f_v(v) fed to Thelen's inverse force-velocity (muscle._dlce_norm) gives v back, on every branch."""
+    """f_v(v) fed to Thelen's inverse force-velocity (muscle.dlce_norm) gives v back, on every branch."""
     af, flen, threshold = 0.25, 1.4, 0.95
     for a in (0.01, 0.3, 1.0):
         c = 0.25 + 0.75 * a
         for v in np.linspace(-2.0, 2.0, 41):
             f_v = float(cmc.force_velocity(v, c, af, flen, threshold))
-            assert _dlce_norm(a, 0.8, a * 0.8 * f_v, af, flen, threshold) == pytest.approx(v, abs=1e-12)
+            assert dlce_norm(a, 0.8, a * 0.8 * f_v, af, flen, threshold) == pytest.approx(v, abs=1e-12)
     assert float(cmc.force_velocity(0.0, 1.0, af, flen, threshold)) == 1.0
 
 

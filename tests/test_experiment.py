@@ -5,8 +5,11 @@ from pathlib import Path
 
 import pytest
 
-from ptl_mj import config as configs
-from ptl_mj import experiment, figures, train
+from ptl_mj.learn import config as configs
+from ptl_mj.learn import experiment
+from ptl_mj.viz import figures
+from ptl_mj import rundir
+from ptl_mj.learn import train
 
 MINI = {"iterations": 3, "task": {"duration": 0.3}}
 
@@ -62,8 +65,8 @@ def test_batched_runs_equal_runs_made_one_at_a_time(tmp_path):
     for directory, cfg in experiment.runs(exp, MINI):
         alone = tmp_path / "alone" / directory
         train.train(cfg, alone, progress=False)
-        batched = experiment.read_metrics(tmp_path / "batched" / directory)
-        single = experiment.read_metrics(alone)
+        batched = rundir.read_metrics(tmp_path / "batched" / directory)
+        single = rundir.read_metrics(alone)
         strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
         assert strip(batched) == strip(single), directory
 
@@ -72,7 +75,7 @@ def test_experiment_refuses_to_overwrite_before_any_work(tmp_path):
     exp = {**miniature(tmp_path, seeds=(0,)), "configs": ["ptl"], "single": []}
     experiment.run(exp, tmp_path / "x", MINI, progress=False)
     before = (tmp_path / "x" / "ptl-seed0" / "metrics.csv").read_bytes()
-    with pytest.raises(train.RunError, match="already holds a run"):
+    with pytest.raises(rundir.RunError, match="already holds a run"):
         experiment.run(exp, tmp_path / "x", MINI, progress=False)
     assert (tmp_path / "x" / "ptl-seed0" / "metrics.csv").read_bytes() == before
 

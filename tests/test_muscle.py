@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ptl_mj.muscle import MuscleParams, equilibrium, simulate
+from ptl_mj.physics.muscle import MuscleParams, equilibrium, simulate
 
 P = MuscleParams(1000.0, 0.12, 0.13)
 

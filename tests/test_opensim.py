@@ -5,7 +5,7 @@ Tolerances are hard and in units of the muscle's own max isometric force F0:
 1. static equilibrium (``equilibrium`` vs ``opensim_equilibrium``): 0.5 % F0;
 2. isometric twitch at lMT = L0 (``simulate`` vs ``run_opensim``): 1 % F0 at every 1 ms sample;
 3. sinusoidal lMT (±2 cm, 1 Hz) at constant excitation: 1 % F0 at every sample;
-4. the four muscles inside MuJoCo (``ptl_mj.arm``) while the arm moves, each replayed in OpenSim
+4. the four muscles inside MuJoCo (``ptl_mj.physics.arm``) while the arm moves, each replayed in OpenSim
    with the recorded tendon length and excitation: 1 % F0 at every sample.
 
 L0 = tendon_slack_length + optimal_fiber_length·cos(pennation_angle). Parameter sets: the arm's
@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from ptl_mj.arm import MUSCLES, load_physics
-from ptl_mj.muscle import MuscleParams, equilibrium, params_from_model, simulate
+from ptl_mj.physics.arm import MUSCLES, load_physics
+from ptl_mj.physics.muscle import MuscleParams, equilibrium, params_from_model, simulate
 
 try:
     from opensim_ref import opensim_equilibrium, run_opensim

@@ -16,12 +16,12 @@ def test_wheel_ships_the_model(tmp_path):
     wheel = next(wheels.glob("ptl_mj-*.whl"))
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target),
                     str(wheel)], check=True)
-    code = ("import ptl_mj, ptl_mj.arm as a; p = a.load_physics(); p.step(); "
+    code = ("import ptl_mj, ptl_mj.physics.arm as a; p = a.load_physics(); p.step(); "
             "print(ptl_mj.__file__); print(a.model_path()); p.free(); "
-            "from ptl_mj import suite, config, render_preset; "
+            "from ptl_mj import suite; from ptl_mj.learn import config; from ptl_mj.viz import presets; "
             "e = suite.load('ptl_arm', 'reach_stable', task_kwargs={'duration': 0.01}); e.reset(); e.physics.free(); "
             "print(config.config_dir()); print(sorted(config.available())); "
-            "print(render_preset.presets_dir()); print(render_preset.load('compare').name)")
+            "print(presets.presets_dir()); print(presets.load('compare').name)")
     env = dict(os.environ, PYTHONPATH=str(target))
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, check=True,
                          capture_output=True, text=True).stdout.split()

@@ -1,4 +1,4 @@
-"""Off-screen videos (ptl_mj.render): decoded frame counts and sizes, moving frames, tendon colour
+"""Off-screen videos (ptl_mj.viz.render): decoded frame counts and sizes, moving frames, tendon colour
 from activation, clean exits, a missing OSMesa, unwritable outputs, presets, sources, comparison."""
 
 import json
@@ -12,8 +12,12 @@ import mediapy
 import numpy as np
 import pytest
 
-from ptl_mj import render, render_preset, suite
-from ptl_mj.rollout import record_episode, save_trajectory
+from ptl_mj import suite
+from ptl_mj.viz import render
+from ptl_mj.viz import presets
+from ptl_mj import files
+from ptl_mj.rundir import save_trajectory
+from ptl_mj.suite.rollout import record_episode
 
 ROOT = Path(__file__).resolve().parents[1]
 DURATION, FPS = 0.3, 30  # 0.3 s of 1 ms samples at 30 fps: frames at 0, 1/30, ..., 9/30 s
@@ -111,8 +115,8 @@ def test_osmesa_missing_names_the_debian_package(trajectories, tiny_preset, tmp_
         "        raise OSError(f'{name}: cannot open shared object file: No such file or directory')\n"
         "    _init(self, name, *args, **kwargs)\n"
         "ctypes.CDLL.__init__ = _no_osmesa\n"
-        "sys.argv[0] = 'ptl_mj.render'\n"
-        "runpy.run_module('ptl_mj.render', run_name='__main__', alter_sys=True)\n")
+        "sys.argv[0] = 'ptl_mj.viz.render'\n"
+        "runpy.run_module('ptl_mj.viz.render', run_name='__main__', alter_sys=True)\n")
     out = tmp_path / "motion.mp4"
     done = _cli(trajectories["flex"][0], "--out", out, "--preset", tiny_preset, code=code,
                 env={"MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"})
@@ -160,14 +164,14 @@ def test_unwritable_output_fails_before_rendering(trajectories, tmp_path, monkey
     def must_not_render():
         raise AssertionError("rendering started before the output was checked")
 
-    monkeypatch.setattr(render.tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(files.tempfile, "mkstemp", refuse)
     monkeypatch.setattr(render.gl, "require_gl", must_not_render)
     with pytest.raises(render.OutputError, match="cannot write .*motion.mp4: Permission denied"):
         render.render([trajectories["flex"][0]], tmp_path / "motion.mp4")
 
 
 def test_failed_render_leaves_no_partial_file(trajectories, tmp_path, monkeypatch):
-    from ptl_mj.scene import ArmView
+    from ptl_mj.viz.scene import ArmView
 
     out = tmp_path / "motion.mp4"
     out.write_bytes(b"the previous video")
@@ -181,7 +185,7 @@ def test_failed_render_leaves_no_partial_file(trajectories, tmp_path, monkeypatc
 
     monkeypatch.setattr(ArmView, "draw", failing_draw)
     with pytest.raises(RuntimeError, match="mid-render"):
-        render.render([trajectories["flex"][0]], out, render_preset.from_dict(TINY), poster=tmp_path / "p.png",
+        render.render([trajectories["flex"][0]], out, presets.from_dict(TINY), poster=tmp_path / "p.png",
                       progress=False)
     assert out.read_bytes() == b"the previous video"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["motion.mp4"]
@@ -199,10 +203,10 @@ def _tendon_pixels(view, muscle, level):
 
 
 def test_tendon_colour_follows_its_activation():
-    from ptl_mj.scene import ArmView, activation_rgb
+    from ptl_mj.viz.scene import ArmView, activation_rgb
 
     assert activation_rgb(0.0)[2] > activation_rgb(0.0)[0] and activation_rgb(1.0)[0] > activation_rgb(1.0)[2]
-    preset = render_preset.from_dict({"ghost": False, "target_path": False, "hand_trail": False,
+    preset = presets.from_dict({"ghost": False, "target_path": False, "hand_trail": False,
                                       "overlay": "none", "samples": 0})
     with ArmView(preset, 240, 320) as view:
         for muscle in range(4):
@@ -223,7 +227,7 @@ def test_tendon_colour_follows_its_activation():
 def test_overlays_show_time_and_change_with_it(trajectories, tmp_path):
     _, traj = trajectories["flex"]
     for overlay in ("panel", "text"):
-        preset = render_preset.from_dict({**TINY, "width": 320, "height": 240, "panel_width": 240,
+        preset = presets.from_dict({**TINY, "width": 320, "height": 240, "panel_width": 240,
                                           "overlay": overlay})
         out = tmp_path / f"{overlay}.mp4"
         render.render([(traj, "flex")], out, preset, progress=False)
@@ -236,7 +240,7 @@ def test_overlays_show_time_and_change_with_it(trajectories, tmp_path):
 
 def test_compare_renders_runs_side_by_side(trajectories, tmp_path):
     (a, _), (b, _) = trajectories["flex"], trajectories["shoulder"]
-    preset = render_preset.from_dict({**TINY, "overlay": "text", "columns": 2})
+    preset = presets.from_dict({**TINY, "overlay": "text", "columns": 2})
     out = tmp_path / "compare.mp4"
     stats = render.render([a, b], out, preset, labels=["PTL"], progress=False)
     video = _decode(out).astype(float)
@@ -255,7 +259,7 @@ def test_compare_refuses_runs_of_different_tasks(trajectories, tmp_path):
 
 def test_gif_output(trajectories, tmp_path):
     out = tmp_path / "motion.gif"
-    render.render([trajectories["flex"][0]], out, render_preset.from_dict({**TINY, "overlay": "none"}),
+    render.render([trajectories["flex"][0]], out, presets.from_dict({**TINY, "overlay": "none"}),
                   progress=False)
     assert _decode(out).shape[:3] == (FRAMES, 120, 160)
 
@@ -285,16 +289,16 @@ def test_checkpoint_is_rolled_out_with_the_learners_policy(tmp_path, monkeypatch
     checkpoint.parent.mkdir()
     checkpoint.write_bytes(b"fake")
     seen = []
-    fake = types.ModuleType("ptl_mj.train")
+    fake = types.ModuleType("ptl_mj.learn.learner")
     fake.load_policy = lambda path: seen.append(Path(path)) or FakePolicy()
-    monkeypatch.setitem(sys.modules, "ptl_mj.train", fake)
+    monkeypatch.setitem(sys.modules, "ptl_mj.learn.learner", fake)
     traj, label = render.load_source(checkpoint)
     assert seen == [checkpoint] and label == "my_run"
     assert traj["task"] == "reach_stable" and len(traj["t"]) == 51
     assert traj["excitation"][-1][0] > 0.4  # the policy drove the episode
 
-    monkeypatch.setitem(sys.modules, "ptl_mj.train", None)  # as if the learner were not installed
-    with pytest.raises(RuntimeError, match="ptl_mj.train"):
+    monkeypatch.setitem(sys.modules, "ptl_mj.learn.learner", None)  # as if the learner were not installed
+    with pytest.raises(RuntimeError, match="ptl_mj.learn.learner"):
         render.load_source(checkpoint)
 
 
@@ -310,34 +314,34 @@ def test_bad_sources_are_clear_errors(tmp_path):
 
 # -- presets
 def test_shipped_presets_load_and_fit_h264():
-    names = render_preset.available()
+    names = presets.available()
     assert {"default", "compare", "readme"} <= set(names)
     for name in names:
-        preset = render_preset.load(name)
+        preset = presets.load(name)
         assert preset.name == name and all(v % 2 == 0 for v in preset.tile_size())
         assert 30 <= preset.fps <= 60
 
 
 def test_preset_errors_name_the_key(tmp_path):
     with pytest.raises(ValueError, match="unknown key.*'zoom'"):
-        render_preset.from_dict({"zoom": 2})
+        presets.from_dict({"zoom": 2})
     with pytest.raises(ValueError, match="width = 641 must be an even"):
-        render_preset.from_dict({"width": 641})
+        presets.from_dict({"width": 641})
     with pytest.raises(ValueError, match="ghost = 'yes' must be true or false"):
-        render_preset.from_dict({"ghost": "yes"})
+        presets.from_dict({"ghost": "yes"})
     with pytest.raises(ValueError, match="overlay = 'side'"):
-        render_preset.from_dict({"overlay": "side"})
+        presets.from_dict({"overlay": "side"})
     bad = tmp_path / "bad.toml"
     bad.write_text("fps = 30\ncolour = 'red'\n")
     with pytest.raises(ValueError, match=r"bad.toml: unknown key\(s\) 'colour'"):
-        render_preset.load(bad)
+        presets.load(bad)
     with pytest.raises(ValueError, match="unknown preset 'nope'; available: .*default"):
-        render_preset.load("nope")
+        presets.load("nope")
 
 
 def test_unknown_camera_lists_the_cameras(trajectories, tmp_path):
     with pytest.raises(ValueError, match="camera 'top' is not in the model; cameras: side, wide"):
-        render.render([trajectories["flex"][0]], tmp_path / "x.mp4", render_preset.from_dict({"camera": "top"}),
+        render.render([trajectories["flex"][0]], tmp_path / "x.mp4", presets.from_dict({"camera": "top"}),
                       progress=False)
     assert list(tmp_path.iterdir()) == []
 

@@ -8,9 +8,9 @@ from absl.testing import absltest
 from dm_env import test_utils
 
 from ptl_mj import suite
-from ptl_mj.evaluation import Evaluation
-from ptl_mj.noise import ExecutionNoise, SensorNoise
-from ptl_mj.phased import (PhaseSchedule, allowed_error, geometric_rule, precise_trajectory,
+from ptl_mj.suite.evaluation import Evaluation
+from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
+from ptl_mj.suite.phased import (PhaseSchedule, allowed_error, geometric_rule, precise_trajectory,
                            simplified_target)
 
 SHORT = 0.05  # s: 50 steps, enough to exercise every path quickly

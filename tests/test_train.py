@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 import torch
 
-from ptl_mj import config as configs
-from ptl_mj import train
-from ptl_mj.qnet import OnlineUpdate, QNetConfig, QNetwork, preference, td_update
-from ptl_mj.rollout import load_trajectory
+from ptl_mj.learn import config as configs
+from ptl_mj import rundir
+from ptl_mj.learn import learner, train
+from ptl_mj.learn.qnet import OnlineUpdate, QNetConfig, QNetwork, preference, td_update
+from ptl_mj.rundir import load_trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -99,13 +100,13 @@ def test_network_outputs_stay_in_bounds_and_config_is_checked():
 @pytest.mark.parametrize("target_velocity_scale", [0.0, 0.2])
 def test_fast_loop_is_step_for_step_identical_to_env_step(target_velocity_scale):
     cfg = small(duration=0.1, state={"target_velocity_scale": target_velocity_scale})
-    fast = train.Learner(cfg)
-    slow = train.Learner(cfg)
+    fast = learner.Learner(cfg)
+    slow = learner.Learner(cfg)
     try:
         fast_metrics, fast_traj = fast.iteration(record=True)
         env, update, scales = slow.env, slow.update, slow.scales
         ts = env.reset()
-        state = lambda o: train.state_vector(o["joint_angles"], o["joint_velocities"], o["target"],
+        state = lambda o: learner.state_vector(o["joint_angles"], o["joint_velocities"], o["target"],
                                              o["target_velocity"], scales)
         s = state(ts.observation)
         u = update.excitation(update.q(s))
@@ -127,11 +128,11 @@ def test_fast_loop_is_step_for_step_identical_to_env_step(target_velocity_scale)
 
 def test_learning_happens_on_a_short_reach():
     cfg = small(name="ptl", iterations=30, duration=2.0)
-    learner = train.Learner(cfg)
+    run = learner.Learner(cfg)
     try:
-        errors = [learner.iteration()[0]["mean_hand_error_cm"] for _ in range(30)]
+        errors = [run.iteration()[0]["mean_hand_error_cm"] for _ in range(30)]
     finally:
-        learner.close()
+        run.close()
     assert errors[-1] < 0.5 * errors[0], errors
 
 
@@ -143,17 +144,17 @@ def test_short_run_writes_every_output(tmp_path):
     assert len(rows) == 3
     with open(run / "metrics.csv") as f:
         reader = csv.DictReader(f)
-        assert tuple(reader.fieldnames) == train.COLUMNS
+        assert tuple(reader.fieldnames) == rundir.COLUMNS
         table = list(reader)
     assert [int(r["iteration"]) for r in table] == [1, 2, 3]
     for r in table:
-        assert all(np.isfinite(float(r[c])) for c in train.COLUMNS)
+        assert all(np.isfinite(float(r[c])) for c in rundir.COLUMNS)
     resolved = configs.loads((run / "config.toml").read_text())
     assert resolved["iterations"] == 3 and resolved["task"]["duration"] == 0.2
     traj = load_trajectory(run / "trajectory.npz")
     assert traj["theta"].shape == (201, 2) and traj["task"] == "reach_stable"
     assert ((traj["excitation"] >= 0) & (traj["excitation"] <= 1)).all()
-    policy = train.load_policy(run)
+    policy = learner.load_policy(run)
     assert policy.task_name == "reach_stable" and policy.task_kwargs["duration"] == 0.2
 
 
@@ -222,7 +223,7 @@ def test_malformed_or_unknown_configs_are_named(tmp_path):
 def test_bundled_configs_validate():
     names = configs.available()
     assert {"qnet", "qnet_noise", "ptl", "ptl_noise", "p2p_stable", "p2p_unstable"} <= set(names)
-    from ptl_mj import experiment
+    from ptl_mj.learn import experiment
 
     for name in names:
         if experiment.is_experiment(name):
@@ -251,14 +252,14 @@ def test_corrupt_or_mismatched_checkpoint_leaves_files_untouched(tmp_path):
     run = tmp_path / "run"
     train.train(small(), run, progress=False)
     before = {p.name: p.read_bytes() for p in run.iterdir()}
-    with pytest.raises(train.RunError, match="differs in .*qnet.lr"):
+    with pytest.raises(rundir.RunError, match="differs in .*qnet.lr"):
         train.train(small(qnet={"lr": 0.5}), run, resume=True, progress=False)
     (run / "checkpoint.pt").write_bytes(b"not a checkpoint")
     before["checkpoint.pt"] = b"not a checkpoint"
-    with pytest.raises(train.RunError, match="corrupt"):
+    with pytest.raises(rundir.RunError, match="corrupt"):
         train.train(small(), run, resume=True, progress=False)
-    with pytest.raises(train.RunError, match="already holds a run"):
+    with pytest.raises(rundir.RunError, match="already holds a run"):
         train.train(small(), run, progress=False)
     assert {p.name: p.read_bytes() for p in run.iterdir()} == before
-    with pytest.raises(train.RunError, match="nothing to resume"):
+    with pytest.raises(rundir.RunError, match="nothing to resume"):
         train.train(small(), tmp_path / "empty", resume=True, progress=False)

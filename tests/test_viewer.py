@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ptl_mj import viewer
+from ptl_mj.viz import viewer
 
 ROOT = Path(__file__).resolve().parents[1]
 SCREEN = (1024, 768)  # the viewer's window size: the window covers the whole screen
@@ -149,8 +149,8 @@ def test_policies(tmp_path, monkeypatch):
     checkpoint.write_bytes(b"")
     with pytest.raises(Exception, match="corrupt or unreadable"):
         viewer.make_policy(str(checkpoint))
-    from ptl_mj import config as configs
-    from ptl_mj import train
+    from ptl_mj.learn import config as configs
+    from ptl_mj.learn import train
 
     cfg = configs.validate({**configs.load("ptl"), "iterations": 1, "task": {**configs.load("ptl")["task"],
                                                                            "duration": 0.05}})

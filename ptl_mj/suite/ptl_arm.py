@@ -17,7 +17,7 @@ key                   shape  units   meaning
                                      the target is the end state (the staircase's own derivative is
                                      0 between jumps)
 ``error``             (2,)   rad     ``target`` − ``joint_angles`` (what the agent can measure)
-``activation``        (4,)   1       muscle activations ā (muscle order of :data:`ptl_mj.arm.MUSCLES`)
+``activation``        (4,)   1       muscle activations ā (muscle order of :data:`ptl_mj.physics.arm.MUSCLES`)
 ``excitation``        (4,)   1       the excitation applied in the last step, after execution noise
 ``tendon_force``      (4,)   N       tendon forces F^T at the current state
 ====================  =====  ======  ===============================================================
@@ -26,12 +26,13 @@ Action: excitations u ∈ [0, 1]⁴ (values outside are clipped; NaN raises ``Va
 
 Reward: E_{i,j} of eq. 20-21, shape (4, 2) — row i muscle i, column 0 "increase", 1 "decrease" —
 computed from the true (noise-free) tracking error after the step (Algorithm 1 measures e_R
-before adding sensor noise). See :mod:`ptl_mj.evaluation`. Discount 1.
+before adding sensor noise). See :mod:`ptl_mj.suite.evaluation`. Discount 1.
 """
 
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 
 import numpy as np
@@ -40,10 +41,10 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
-from ptl_mj import arm
-from ptl_mj.evaluation import Evaluation
-from ptl_mj.noise import ExecutionNoise, SensorNoise
-from ptl_mj.phased import PhaseSchedule, mean_error, precise_trajectory
+from ptl_mj.physics import arm, names
+from ptl_mj.suite.evaluation import Evaluation
+from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
+from ptl_mj.suite.phased import PhaseSchedule, mean_error, precise_trajectory
 
 SUITE = containers.TaggedTasks()
 
@@ -68,9 +69,9 @@ class Physics(arm.Physics):
     def link_lengths(self) -> tuple[float, float]:
         """(shoulder → elbow, elbow → hand) in m, from the model."""
         m = self.model.ptr
-        upper = float(np.linalg.norm(m.body("elbow_bisector").pos + m.joint("elbow_upper").pos
-                                     - m.joint("shoulder").pos))
-        fore = float(np.linalg.norm(m.site("hand").pos - m.joint("elbow_lower").pos))
+        upper = float(np.linalg.norm(m.body(names.ELBOW_BISECTOR).pos + m.joint(names.ELBOW_UPPER).pos
+                                     - m.joint(names.SHOULDER).pos))
+        fore = float(np.linalg.norm(m.site(names.HAND).pos - m.joint(names.ELBOW_LOWER).pos))
         return upper, fore
 
     def hand_at(self, theta) -> np.ndarray:
@@ -83,8 +84,8 @@ class Physics(arm.Physics):
     def joint_range(self) -> np.ndarray:
         """[[θ1 min, θ1 max], [θ2 min, θ2 max]] in rad (θ2's range is the two halves' sum)."""
         m = self.model.ptr
-        return np.array([m.jnt_range[m.joint("shoulder").id],
-                         m.jnt_range[m.joint("elbow_upper").id] + m.jnt_range[m.joint("elbow_lower").id]])
+        return np.array([m.jnt_range[m.joint(names.SHOULDER).id],
+                         m.jnt_range[m.joint(names.ELBOW_UPPER).id] + m.jnt_range[m.joint(names.ELBOW_LOWER).id]])
 
     def inverse_kinematics(self, hand) -> np.ndarray:
         """Joint angles (rad) putting the hand at (x, z) m, elbow branch θ2 ≥ 0 (SPEC §3).
@@ -108,7 +109,7 @@ class Physics(arm.Physics):
         """Pose the translucent ghost arm at joint angles ``theta`` (rad)."""
         m, d = self.model.ptr, self.data.ptr
         l1, _ = self.link_lengths()
-        upper, fore = m.body_mocapid[m.body("target_upper_arm").id], m.body_mocapid[m.body("target_forearm").id]
+        upper, fore = m.body_mocapid[m.body(names.TARGET_UPPER_ARM).id], m.body_mocapid[m.body(names.TARGET_FOREARM).id]
         a1, a12 = theta[0], theta[0] + theta[1]
         d.mocap_quat[upper] = (math.cos(a1 / 2), 0.0, -math.sin(a1 / 2), 0.0)  # about −y, as the hinges
         d.mocap_quat[fore] = (math.cos(a12 / 2), 0.0, -math.sin(a12 / 2), 0.0)
@@ -229,6 +230,23 @@ def _execution(value):
     return ExecutionNoise(v=value)
 
 
+@dataclasses.dataclass(frozen=True)
+class EpisodeArrays:
+    """One episode's per-step arrays, rows t = 0..T, drawn or computed when the episode starts.
+
+    ``theta`` and ``theta_dot`` are the episode's recording: the task fills row t after step t
+    (or an external loop does, then calls :meth:`Reach.record_external_steps`). The rest is
+    fixed for the episode. Read these; do not rebind or resize them.
+    """
+
+    target: np.ndarray  # (T+1, 2) rad: the phased target θ_T(t) (eq. 13)
+    target_velocity: np.ndarray  # (T+1, 2) rad/s: the precise velocity at the target's sample, 0 at the end
+    theta: np.ndarray  # (T+1, 2) rad: true joint angles θ_R (filled as the episode runs)
+    theta_dot: np.ndarray  # (T+1, 2) rad/s: true joint velocities
+    sensor: np.ndarray | None  # (T+1, 4): sensor noise on (θ, θ̇) (eq. 28-29), None when off
+    execution: np.ndarray | None  # (T, 4): the unit normal draws of execution noise (eq. 30), None when off
+
+
 class Reach(base.Task):
     """Point-to-point reach from ``start`` to ``goal`` (rad) with phased targets; see the module doc."""
 
@@ -298,6 +316,8 @@ class Reach(base.Task):
                         if self.sensor_noise else None)
         self._execution = (self.execution_noise.draw(self.random, (self.steps, 4))
                            if self.execution_noise else None)
+        self._episode = EpisodeArrays(self._target, self._target_velocity, self._theta, self._theta_dot,
+                                      self._sensor, self._execution)
         self._record(physics)
 
     def before_step(self, action, physics):
@@ -332,6 +352,30 @@ class Reach(base.Task):
     def step_count(self) -> int:
         """Control steps taken in the current episode (t)."""
         return self._t
+
+    @property
+    def episode(self) -> EpisodeArrays:
+        """The current episode's arrays (:class:`EpisodeArrays`); set by ``initialize_episode``."""
+        return self._episode
+
+    def true_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(θ, θ̇) now, noise-free (rad, rad/s), as fresh arrays: what the reward is computed from."""
+        return self._theta[self._t].copy(), self._theta_dot[self._t].copy()
+
+    def target_now(self) -> tuple[np.ndarray, np.ndarray]:
+        """(θ_T, θ̇_T) now (rad, rad/s), as fresh arrays: the phased target and its velocity."""
+        return self._target[self._t].copy(), self._target_velocity[self._t].copy()
+
+    def record_external_steps(self, physics, step: int) -> None:
+        """Take ``step`` steps of this episode as done by an external loop (the compiled episode of
+        :mod:`ptl_mj.learn.episode`) that filled :attr:`episode`'s ``theta``/``theta_dot`` rows 1..step
+        exactly as :meth:`after_step` would; at step T the episode ends as after the last ``env.step``
+        (metrics, eq. 16-17)."""
+        if not 0 <= step <= self.steps:
+            raise ValueError(f"step must lie in [0, T = {self.steps}], got {step}")
+        self._t = int(step)
+        if self._t == self.steps:
+            self._finish_episode(physics)
 
     def get_observation(self, physics):
         angles, velocities, target, target_velocity = self.observed()

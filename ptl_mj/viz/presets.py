@@ -67,7 +67,7 @@ FIELDS = {
 
 def presets_dir() -> Path:
     """The bundled presets: the installed ``ptl_mj/render_presets`` or a checkout's ``render/``."""
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parent.parent  # the ptl_mj package
     installed = here / "render_presets"
     return installed if installed.is_dir() else here.parent / "render"
 

@@ -2,7 +2,7 @@
 
 A config has top-level ``method`` (one of :data:`METHODS`), ``seed``, ``iterations`` (K), and
 the tables ``[task]`` (``name`` plus keyword arguments of :mod:`ptl_mj.suite.ptl_arm`'s tasks),
-``[qnet]`` (:class:`ptl_mj.qnet.QNetConfig`) and ``[state]`` (the input normalisation). Every
+``[qnet]`` (:class:`ptl_mj.learn.qnet.QNetConfig`) and ``[state]`` (the input normalisation). Every
 key has a default; an unknown or mistyped key is an error naming it. The method fixes what the
 paper varies: phased targets (``ptl*``) or d = 1 (``qnet*``), noise on (``*_noise``) or off; the
 noise magnitudes come from ``[task]``.
@@ -20,8 +20,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from ptl_mj.evaluation import Evaluation
-from ptl_mj.qnet import QNetConfig
+from ptl_mj.suite.evaluation import Evaluation
+from ptl_mj.learn.qnet import QNetConfig
 from ptl_mj.suite import ptl_arm
 
 METHODS = {  # method: (phased targets, noises)
@@ -64,7 +64,7 @@ class ConfigError(ValueError):
 
 def config_dir() -> Path:
     """The bundled configs: the installed ``ptl_mj/configs`` or a checkout's ``train/``."""
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parent.parent  # the ptl_mj package
     for candidate in (here / "configs", here.parent / "train"):
         if candidate.is_dir() and any(candidate.glob("*.toml")):
             return candidate

@@ -11,12 +11,12 @@ State per muscle: activation ``a`` and fiber length ``lce`` (m); input: excitati
 - Contractile element (eq. 3-5): Gaussian active force-length, exponential passive force,
   Thelen's inverse force-velocity continued linearly outside ``(0, 0.95·Flen·ā·f_l)``.
 
-Integration (ours, not OpenSim's): one call to :func:`_advance` moves a muscle over one time
+Integration (ours, not OpenSim's): one call to :func:`advance` moves a muscle over one time
 step with classical RK4, split into as many equal substeps as the fiber ODE's stiffness at
 the start of the step needs (``|∂l̇ce/∂lce|·h <= 0.5``). That keeps 1 ms steps stable and
 accurate where plain RK4 would blow up (inactive muscles stretched fast have eigenvalues of
 -10⁴ 1/s and below). The same function is used by :func:`simulate` and inside MuJoCo
-(:mod:`ptl_mj.actuation`), so the OpenSim checks in ``tests/`` cover both.
+(:mod:`ptl_mj.physics.actuation`), so the OpenSim checks in ``tests/`` cover both.
 
 Parameters live in the MJCF: ``actuator_dynprm`` holds :data:`DYNPRM_FIELDS`, ``actuator_biasprm``
 holds :data:`BIASPRM_FIELDS`, in that order.
@@ -158,7 +158,7 @@ _E3 = math.exp(3.0)
 
 
 @numba.njit(cache=True)
-def _dlce_norm(a, fal, fm, af, flen, threshold):
+def dlce_norm(a, fal, fm, af, flen, threshold):
     """Thelen 2003 eq. 6-7 inverted for the normalised fiber velocity (OpenSim's calcdlceN)."""
     afl = a * fal
     asym = afl * flen
@@ -183,7 +183,7 @@ def _dlce_norm(a, fal, fm, af, flen, threshold):
 
 
 @numba.njit(cache=True)
-def _rates(pd, pb, a, lce, lmt, u):
+def rates(pd, pb, a, lce, lmt, u):
     """(ȧ, l̇ce, F^T) of one muscle; pd/pb are its dynprm/biasprm rows."""
     f0, lopt, lts, alpha0, vmax = pd[0], pd[1], pd[2], pd[3], pd[4]
     tact, tdeact, amin = pd[5], pd[6], pd[7]
@@ -220,18 +220,18 @@ def _rates(pd, pb, a, lce, lmt, u):
     ln = lc / lopt
     fal = math.exp(-(ln - 1.0) * (ln - 1.0) / kact)
     fpe = (math.exp(kpas * (ln - 1.0) / e0m) - 1.0) / (math.exp(kpas) - 1.0) if ln > 1.0 else 0.0
-    vn = _dlce_norm(ac, fal, fse / cosphi - fpe, af, flen, fvth)
+    vn = dlce_norm(ac, fal, fse / cosphi - fpe, af, flen, fvth)
     if lce <= lmin and vn <= 0.0:
         vn = 0.0
     return adot, vn * vmax * lopt, f0 * fse
 
 
 @numba.njit(cache=True)
-def _advance(pd, pb, a, lce, u, h, l0, l1, l2):
+def advance(pd, pb, a, lce, u, h, l0, l1, l2):
     """One step of length h with lMT(s) = l0 + l1·s + l2·s²: returns (a, lce, F^T at the start)."""
-    adot, vdot, force = _rates(pd, pb, a, lce, l0, u)
+    adot, vdot, force = rates(pd, pb, a, lce, l0, u)
     eps = 1e-7 * pd[1]
-    _, vdot_eps, _ = _rates(pd, pb, a, lce + eps, l0, u)
+    _, vdot_eps, _ = rates(pd, pb, a, lce + eps, l0, u)
     stiffness = abs(vdot_eps - vdot) / eps
     n = 1 + int(min(stiffness * h / _STIFF_STEP, _MAX_SUBSTEPS - 1))
     dt = h / n
@@ -243,10 +243,10 @@ def _advance(pd, pb, a, lce, u, h, l0, l1, l2):
         se = s + dt
         le = l0 + se * (l1 + se * l2)
         if k > 0:
-            adot, vdot, _ = _rates(pd, pb, a, lce, la, u)
-        a2, v2, _ = _rates(pd, pb, a + 0.5 * dt * adot, lce + 0.5 * dt * vdot, lm, u)
-        a3, v3, _ = _rates(pd, pb, a + 0.5 * dt * a2, lce + 0.5 * dt * v2, lm, u)
-        a4, v4, _ = _rates(pd, pb, a + dt * a3, lce + dt * v3, le, u)
+            adot, vdot, _ = rates(pd, pb, a, lce, la, u)
+        a2, v2, _ = rates(pd, pb, a + 0.5 * dt * adot, lce + 0.5 * dt * vdot, lm, u)
+        a3, v3, _ = rates(pd, pb, a + 0.5 * dt * a2, lce + 0.5 * dt * v2, lm, u)
+        a4, v4, _ = rates(pd, pb, a + dt * a3, lce + dt * v3, le, u)
         a = a + dt / 6.0 * (adot + 2.0 * a2 + 2.0 * a3 + a4)
         lce = lce + dt / 6.0 * (vdot + 2.0 * v2 + 2.0 * v3 + v4)
     return a, lce, force
@@ -259,12 +259,12 @@ def _equilibrium(pd, pb, a, lmt):
     height = lopt * math.sin(pd[3])
     lo = height / math.sin(pb[7]) if pb[7] > 1e-14 else 0.01 * lopt
     hi = math.sqrt(lmt * lmt + height * height)
-    _, v_lo, _ = _rates(pd, pb, a, lo, lmt, a)
+    _, v_lo, _ = rates(pd, pb, a, lo, lmt, a)
     if not v_lo > 0.0:  # tendon slack even with the shortest fiber
         return lo
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        _, v, _ = _rates(pd, pb, a, mid, lmt, a)
+        _, v, _ = rates(pd, pb, a, mid, lmt, a)
         if v > 0.0:
             lo = mid
         else:
@@ -282,9 +282,9 @@ def _simulate(pd, pb, u, lmt, dt, a, lce, out_a, out_l, out_f):
         c1 = (4.0 * lm - 3.0 * l0 - l1) / dt
         c2 = 2.0 * (l1 - 2.0 * lm + l0) / (dt * dt)
         out_a[k], out_l[k] = a, lce
-        a, lce, out_f[k] = _advance(pd, pb, a, lce, u[k], dt, l0, c1, c2)
+        a, lce, out_f[k] = advance(pd, pb, a, lce, u[k], dt, l0, c1, c2)
     out_a[n], out_l[n] = a, lce
-    out_f[n] = _rates(pd, pb, a, lce, lmt[2 * n], 0.0)[2]
+    out_f[n] = rates(pd, pb, a, lce, lmt[2 * n], 0.0)[2]
 
 
 # --------------------------------------------------------------------------- public API
@@ -296,7 +296,7 @@ def equilibrium(params: MuscleParams, activation: float, mtu_length: float) -> t
     pd, pb = params.pack()
     ac = min(max(activation, params.minimum_activation), 1.0)
     lce = _equilibrium(pd, pb, ac, mtu_length)
-    return float(lce), float(_rates(pd, pb, ac, lce, mtu_length, ac)[2])
+    return float(lce), float(rates(pd, pb, ac, lce, mtu_length, ac)[2])
 
 
 def simulate(

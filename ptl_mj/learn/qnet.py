@@ -2,7 +2,7 @@
 preference layer (eq. 18) and the online semi-gradient TD update (eq. 22).
 
 Output unit 2i is Q_{i,1} ("increase" muscle i), unit 2i + 1 is Q_{i,2} ("decrease"), matching
-the (4, 2) evaluation of :mod:`ptl_mj.evaluation`.
+the (4, 2) evaluation of :mod:`ptl_mj.suite.evaluation`.
 
 The parameters live in a torch module (:class:`QNetwork`), which defines the model, saves and
 loads it, and computes the reference update with autograd (:func:`td_update`). The learner's
@@ -151,7 +151,7 @@ def _forward(weights, biases, state, outs, code):
 
 
 @numba.njit(cache=True)
-def _td_step(weights, biases, state, next_state, evaluation, gamma, lr, code, outs, deltas, q_next):
+def td_step(weights, biases, state, next_state, evaluation, gamma, lr, code, outs, deltas, q_next):
     """Eq. 22 in place: Q(s') into ``q_next``, then one SGD step; returns the loss."""
     _forward(weights, biases, next_state, outs, code)
     n = len(weights)
@@ -202,7 +202,7 @@ class OnlineUpdate:
 
     def step(self, state, next_state, evaluation) -> float:
         """One TD step on (s, E, s'); afterwards ``self.q_next`` holds Q(s') from before it."""
-        return _td_step(self.weights, self.biases, state, next_state, evaluation.reshape(8), self.gamma,
+        return td_step(self.weights, self.biases, state, next_state, evaluation.reshape(8), self.gamma,
                         self.lr, self.code, self.outs, self.deltas, self.q_next)
 
     def excitation(self, q) -> np.ndarray:

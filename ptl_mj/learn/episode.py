@@ -1,24 +1,25 @@
 """Algorithm 1's episode as one compiled (Numba) loop: the task, the arm and the learner.
 
-Per step, exactly what :mod:`ptl_mj.train`'s reference loop does through the task's
+Per step, exactly what :mod:`ptl_mj.learn.train`'s reference loop does through the task's
 ``before_step``/``after_step``/``get_reward`` and ``Physics.step``: execution noise on the
 excitation (eq. 30) from the current tendon forces, ``mj_step2`` + ``mj_step1`` (dm_control's
 legacy step), the true error evaluated (eq. 20-21), sensor noise (eq. 28-29), one TD step
 (eq. 22) and the next excitation by eq. 18. The loop calls MuJoCo's C functions through their
 addresses in ``libmujoco`` (the library the Python bindings use, so the muscle callbacks are
 the same), reads ``mjData`` through the numpy views the bindings expose, and shares every
-numerical kernel with the Python path (:func:`ptl_mj.evaluation.evaluate`,
-:func:`ptl_mj.actuation.tendon_forces_at`, :func:`ptl_mj.qnet._td_step`), so the two agree bit
+numerical kernel with the Python path (:func:`ptl_mj.suite.evaluation.evaluate`,
+:func:`ptl_mj.physics.actuation.tendon_forces_at`, :func:`ptl_mj.learn.qnet.td_step`), so the two agree bit
 for bit (tested). The ghost target arm is not posed (it has no dynamics).
 
 Why: the Python path costs ~70-90 µs per step, nearly all interpreter overhead; this loop
 about 20 µs. It runs without the GIL, so runs on separate arms train in parallel threads
-(:mod:`ptl_mj.experiment`).
+(:mod:`ptl_mj.learn.experiment`).
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 from pathlib import Path
 
@@ -29,24 +30,23 @@ from llvmlite import ir
 from numba import types
 from numba.core.extending import intrinsic
 
-from ptl_mj.actuation import tendon_forces_at
-from ptl_mj.evaluation import evaluate
-from ptl_mj.qnet import _td_step
+from ptl_mj.physics.actuation import tendon_forces_at
+from ptl_mj.suite.evaluation import evaluate
+from ptl_mj.learn.qnet import td_step
 
 OK, MUSCLE_ERROR, NOT_FINITE, MUJOCO_WARNING = 0, 1, 2, 3
 
 
-def _libmujoco():
+@functools.cache
+def mj_step_addresses() -> tuple[int, int]:
+    """Addresses of ``mj_step1`` and ``mj_step2`` in the ``libmujoco`` the bindings load (looked up
+    on first use, not at import)."""
     here = Path(mujoco.__file__).parent
     candidates = sorted(here.glob("libmujoco.so*")) + sorted(here.glob("libmujoco*.dylib"))
     if not candidates:
         raise RuntimeError(f"libmujoco not found next to the mujoco package in {here}")
-    return ctypes.CDLL(str(candidates[0]))
-
-
-_LIB = _libmujoco()
-MJ_STEP1 = ctypes.cast(_LIB.mj_step1, ctypes.c_void_p).value
-MJ_STEP2 = ctypes.cast(_LIB.mj_step2, ctypes.c_void_p).value
+    lib = ctypes.CDLL(str(candidates[0]))
+    return (ctypes.cast(lib.mj_step1, ctypes.c_void_p).value, ctypes.cast(lib.mj_step2, ctypes.c_void_p).value)
 
 
 @intrinsic
@@ -122,7 +122,7 @@ def _episode(step1, step2, mptr, dptr, qpos, qvel, ctrl, act, length, userdata, 
             s_next[6 + j] = (target[k, j] - a) * scales[6 + j]
             if scales.shape[0] == 10:
                 s_next[8 + j] = target_velocity[k, j] * scales[8 + j]
-        _td_step(weights, biases, s, s_next, reward.reshape(8), gamma, lr, code, outs, deltas, q_next)
+        td_step(weights, biases, s, s_next, reward.reshape(8), gamma, lr, code, outs, deltas, q_next)
         for i in range(4):
             inc, dec = q_next[2 * i], q_next[2 * i + 1]
             u[i] = (inc * u_max + dec * u_min) / (inc + dec)
@@ -149,9 +149,10 @@ class CompiledEpisode:
 
     def __init__(self, physics, task, update, scales):
         m, d = physics.model.ptr, physics.data.ptr
-        _, qadr, dadr, _, muscles = physics._ids()
+        ids = physics.ids
+        qadr, dadr, muscles = ids.qpos, ids.dof, ids.muscles
         self.physics, self.task, self.update = physics, task, update
-        self._static = (MJ_STEP1, MJ_STEP2, m._address, d._address, d.qpos, d.qvel, d.ctrl, d.act,
+        self._static = (*mj_step_addresses(), m._address, d._address, d.qpos, d.qvel, d.ctrl, d.act,
                         d.actuator_length, d.userdata, d.warning.number, m.actuator_dyntype, m.actuator_dynprm,
                         m.actuator_biasprm, m.actuator_actadr, qadr.astype(np.int64), dadr.astype(np.int64),
                         muscles.astype(np.int64))
@@ -167,11 +168,12 @@ class CompiledEpisode:
         steps = task.steps
         empty = np.zeros((0, 4))
         rec = tuple(np.zeros((steps + 1, 4)) for _ in range(3)) if record else (empty, empty, empty)
+        ep = task.episode
         status, step, total = _episode(
-            *self._static, task._target, task._target_velocity,
-            task._sensor if task._sensor is not None else empty,
-            task._execution if task._execution is not None else empty,
+            *self._static, ep.target, ep.target_velocity,
+            ep.sensor if ep.sensor is not None else empty,
+            ep.execution if ep.execution is not None else empty,
             self._v, self._eval, self._scales, up.weights, up.biases, up.outs, up.deltas, up.q_next,
-            up.gamma, up.lr, up.code, up.u_max, up.u_min, task._theta, task._theta_dot,
+            up.gamma, up.lr, up.code, up.u_max, up.u_min, ep.theta, ep.theta_dot,
             np.array(s0, float), np.array(u0, float), record, *rec)
         return status, step, total, (rec if record else None)

@@ -18,16 +18,31 @@ import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl.control import PhysicsError
 
-from ptl_mj import actuation
-from ptl_mj.muscle import equilibrium, params_from_model
+from ptl_mj.physics import actuation, names
+from ptl_mj.physics.muscle import equilibrium, params_from_model
 
-MUSCLES = ("shoulder_flexor", "shoulder_extensor", "elbow_flexor", "elbow_extensor")
-_SHOULDER, _ELBOW_UPPER, _ELBOW_LOWER = "shoulder", "elbow_upper", "elbow_lower"
+MUSCLES = names.MUSCLES  # re-exported: the muscle order of every per-muscle array
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmIds:
+    """Indices into a compiled arm model, looked up once by name (:mod:`ptl_mj.physics.names`)."""
+
+    qpos: np.ndarray  # (3,) qpos addresses of shoulder, elbow_upper, elbow_lower
+    dof: np.ndarray  # (3,) their qvel / dof addresses
+    hand_site: int
+    muscles: np.ndarray  # (4,) actuator ids in MUSCLES order
+
+    @classmethod
+    def of(cls, m: mujoco.MjModel) -> "ArmIds":
+        joints = [m.joint(n) for n in names.JOINTS]
+        return cls(qpos=np.array([j.qposadr[0] for j in joints]), dof=np.array([j.dofadr[0] for j in joints]),
+                   hand_site=int(m.site(names.HAND).id), muscles=np.array([m.actuator(n).id for n in MUSCLES]))
 
 
 def model_path(name: str = "arm.xml") -> Path:
     """Path of a bundled MJCF: inside the installed package, or ``models/`` of a source checkout."""
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parent.parent  # the ptl_mj package
     for candidate in (here / "models" / name, here.parent / "models" / name):
         if candidate.is_file():
             return candidate
@@ -120,21 +135,21 @@ class Geometry:
         def anchor(joint):  # joint position in its body's frame
             return m.joint(joint).pos.copy()
 
-        shoulder_in_world = m.body("upper_arm").pos + anchor(_SHOULDER)
-        elbow_in_upper = m.body("elbow_bisector").pos + anchor(_ELBOW_UPPER)
+        shoulder_in_world = m.body("upper_arm").pos + anchor(names.SHOULDER)
+        elbow_in_upper = m.body("elbow_bisector").pos + anchor(names.ELBOW_UPPER)
         dist = lambda p, q: float(np.linalg.norm(p - q))
         f_origin, e_origin = site("shoulder_flexor_origin"), site("shoulder_extensor_origin")
         if abs(f_origin[2] - shoulder_in_world[2]) > 1e-12 or abs(e_origin[0] - shoulder_in_world[0]) > 1e-12:
             raise ValueError("shoulder muscle origins must lie beside (flexor) and below (extensor) the shoulder")
         g = cls(
             l11=dist(f_origin, shoulder_in_world),
-            l12=dist(site("shoulder_flexor_insertion"), anchor(_SHOULDER)),
+            l12=dist(site("shoulder_flexor_insertion"), anchor(names.SHOULDER)),
             l21=dist(e_origin, shoulder_in_world),
-            l22=dist(site("shoulder_extensor_insertion"), anchor(_SHOULDER)),
-            l32=dist(site("elbow_flexor_insertion"), anchor(_ELBOW_LOWER)),
-            d33=dist(site("elbow_flexor_via"), anchor(_ELBOW_UPPER)),
-            l42=dist(site("elbow_extensor_insertion"), anchor(_ELBOW_LOWER)),
-            d43=dist(site("elbow_extensor_via"), anchor(_ELBOW_UPPER)),
+            l22=dist(site("shoulder_extensor_insertion"), anchor(names.SHOULDER)),
+            l32=dist(site("elbow_flexor_insertion"), anchor(names.ELBOW_LOWER)),
+            d33=dist(site("elbow_flexor_via"), anchor(names.ELBOW_UPPER)),
+            l42=dist(site("elbow_extensor_insertion"), anchor(names.ELBOW_LOWER)),
+            d43=dist(site("elbow_extensor_via"), anchor(names.ELBOW_UPPER)),
         )
         for muscle, insertion in (("elbow_flexor", g.l32), ("elbow_extensor", g.l42)):
             origin = dist(site(f"{muscle}_origin"), elbow_in_upper)
@@ -172,43 +187,42 @@ class Geometry:
 class Physics(dm_mujoco.Physics):
     """The arm, with named helpers in the paper's terms. Muscle order: :data:`MUSCLES`."""
 
-    def _ids(self):
+    @property
+    def ids(self) -> ArmIds:
+        """The model's :class:`ArmIds`, cached per compiled model."""
         m = self.model.ptr
-        ids = getattr(self, "_cached_ids", None)
-        if ids is None or ids[0] is not m:
-            joints = [m.joint(n) for n in (_SHOULDER, _ELBOW_UPPER, _ELBOW_LOWER)]
-            ids = (m, np.array([j.qposadr[0] for j in joints]), np.array([j.dofadr[0] for j in joints]),
-                   m.site("hand").id, np.array([m.actuator(n).id for n in MUSCLES]))
-            self._cached_ids = ids
-        return ids
+        cached = getattr(self, "_cached_ids", None)
+        if cached is None or cached[0] is not m:
+            cached = self._cached_ids = (m, ArmIds.of(m))
+        return cached[1]
 
     # -- state in the paper's coordinates
     def joint_angles(self) -> np.ndarray:
         """(θ1, θ2) in rad."""
-        q = self.data.qpos[self._ids()[1]]
+        q = self.data.qpos[self.ids.qpos]
         return np.array([q[0], q[1] + q[2]])
 
     def joint_velocities(self) -> np.ndarray:
         """(θ̇1, θ̇2) in rad/s."""
-        v = self.data.qvel[self._ids()[2]]
+        v = self.data.qvel[self.ids.dof]
         return np.array([v[0], v[1] + v[2]])
 
     def bisector_violation(self) -> float:
         """|q_upper − q_lower| in rad: how far the elbow link is off the bisector."""
-        q = self.data.qpos[self._ids()[1]]
+        q = self.data.qpos[self.ids.qpos]
         return float(abs(q[1] - q[2]))
 
     def hand_position(self) -> np.ndarray:
         """(x, z) of the hand in m, shoulder at the origin, x forward, z up."""
-        return self.data.site_xpos[self._ids()[3]][[0, 2]].copy()
+        return self.data.site_xpos[self.ids.hand_site][[0, 2]].copy()
 
     def moment_arms(self) -> np.ndarray:
         """r1..r4 in m from MuJoCo's tendon Jacobian, signed as eq. 8 (r = −∂L/∂θ)."""
         m, d = self.model.ptr, self.data.ptr
         jac = np.zeros((m.ntendon, m.nv))
         mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
-        dofs = self._ids()[2]
-        tendons = [m.actuator_trnid[i, 0] for i in self._ids()[4]]
+        dofs = self.ids.dof
+        tendons = [m.actuator_trnid[i, 0] for i in self.ids.muscles]
         r = np.empty(4)
         for k, t in enumerate(tendons):
             r[k] = -jac[t, dofs[0]] if k < 2 else -(jac[t, dofs[1]] + jac[t, dofs[2]]) / 2
@@ -216,7 +230,7 @@ class Physics(dm_mujoco.Physics):
 
     def joint_torques(self) -> np.ndarray:
         """Muscles' generalized forces on (θ1, θ2) in N·m, from ``qfrc_actuator`` (τ' of eq. 8)."""
-        f = self.data.qfrc_actuator[self._ids()[2]]
+        f = self.data.qfrc_actuator[self.ids.dof]
         return np.array([f[0], (f[1] + f[2]) / 2])
 
     # -- muscles
@@ -230,19 +244,19 @@ class Physics(dm_mujoco.Physics):
         out = np.zeros(m.nu)
         actuation.tendon_forces_at(m.actuator_dyntype, m.actuator_dynprm, m.actuator_biasprm,
                                    m.actuator_actadr, d.act, d.actuator_length, out)
-        return out[self._ids()[4]]
+        return out[self.ids.muscles]
 
     def activations(self) -> np.ndarray:
         """The four activations ā = clamp(a, a_min, 1) that scale the muscles' forces."""
         m = self.model.ptr
-        ids = self._ids()[4]
+        ids = self.ids.muscles
         a = self.data.act[m.actuator_actadr[ids]]
         return np.clip(a, m.actuator_dynprm[ids, 7], 1.0)
 
     def fiber_lengths(self) -> np.ndarray:
         """The four fiber lengths in m."""
         m = self.model.ptr
-        return self.data.act[m.actuator_actadr[self._ids()[4]] + 1].copy()
+        return self.data.act[m.actuator_actadr[self.ids.muscles] + 1].copy()
 
     def set_excitation(self, u) -> None:
         """Set the four excitations. Values outside [0, 1] or NaN raise ``ValueError`` (rejected,
@@ -252,7 +266,7 @@ class Physics(dm_mujoco.Physics):
             raise ValueError(f"excitation needs 4 values (one per muscle), got shape {u.shape}")
         if not ((u >= 0) & (u <= 1)).all():
             raise ValueError(f"excitation must lie in [0, 1], got {u.tolist()}")
-        self.data.ctrl[self._ids()[4]] = u
+        self.data.ctrl[self.ids.muscles] = u
 
     def set_joint_angles(self, theta) -> None:
         """Pose the arm at rest at (θ1, θ2) rad (both elbow halves), kinematics recomputed.
@@ -261,7 +275,7 @@ class Physics(dm_mujoco.Physics):
         theta = np.asarray(theta, dtype=float)
         if theta.shape != (2,) or not np.isfinite(theta).all():
             raise ValueError(f"joint angles need 2 finite values in rad, got {theta.tolist()}")
-        qadr, dadr = self._ids()[1], self._ids()[2]
+        qadr, dadr = self.ids.qpos, self.ids.dof
         self.data.qpos[qadr] = (theta[0], theta[1] / 2, theta[1] / 2)
         self.data.qvel[dadr] = 0.0
         self.forward()
@@ -270,7 +284,7 @@ class Physics(dm_mujoco.Physics):
         """Set each fiber to static equilibrium at the current pose, activation from ``ctrl``."""
         self.forward()
         m, d = self.model.ptr, self.data.ptr
-        for i, p in zip(self._ids()[4], params_from_model(m)):
+        for i, p in zip(self.ids.muscles, params_from_model(m)):
             a = min(max(float(d.ctrl[i]), p.minimum_activation), 1.0)
             j = m.actuator_actadr[i]
             d.act[j], d.act[j + 1] = a, equilibrium(p, a, float(d.actuator_length[i]))[0]
@@ -279,7 +293,7 @@ class Physics(dm_mujoco.Physics):
 
     # -- stepping and state
     def step(self, nstep: int = 1) -> None:
-        """Advance ``nstep`` steps; raises :class:`~ptl_mj.actuation.MuscleStateError` naming the
+        """Advance ``nstep`` steps; raises :class:`~ptl_mj.physics.actuation.MuscleStateError` naming the
         muscle whose state turned non-finite or diverged."""
         try:
             super().step(nstep)

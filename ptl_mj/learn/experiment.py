@@ -7,16 +7,15 @@ An experiment config (``train/paper.toml``) has one ``[experiment]`` table::
     single = ["p2p_stable", "p2p_unstable"]               # run once, with the first seed
     threads = 2                                           # runs trained at the same time
 
-Each run is an ordinary :func:`ptl_mj.train.train` run in ``OUT/<config>-seed<seed>/``. Runs
+Each run is an ordinary :func:`ptl_mj.learn.train.train` run in ``OUT/<config>-seed<seed>/``. Runs
 share the process: ``threads`` of them train at once, each on its own arm, because the
-compiled episode loop (:mod:`ptl_mj.episode`) releases the GIL; a run's result does not
+compiled episode loop (:mod:`ptl_mj.learn.episode`) releases the GIL; a run's result does not
 depend on what runs beside it (tested). ``OUT/summary.json`` gets, per config, the median and
 interquartile range over seeds of the last iteration's errors and d.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
@@ -25,7 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ptl_mj import config as configs
+from ptl_mj import rundir
+from ptl_mj.files import write_json
+from ptl_mj.learn import config as configs
+from ptl_mj.learn import train
 
 EXPERIMENT_KEYS = {"configs": list, "seeds": list, "single": list, "threads": int}
 SUMMARY_KEYS = ("mean_hand_error_cm", "final_hand_error_cm", "mean_joint_error_rad", "d")
@@ -78,8 +80,6 @@ def _resolved(name, seed, overrides):
 
 def run(exp: dict, out, overrides=None, resume=False, force=False, threads=None, progress=True) -> dict:
     """Train every run (``threads`` at a time), then write and return the summary."""
-    from ptl_mj import train
-
     out = Path(out)
     plan = runs(exp, overrides)
     for directory, cfg in plan:  # check every run directory before any work
@@ -109,15 +109,8 @@ def run(exp: dict, out, overrides=None, resume=False, force=False, threads=None,
     summary = summarise(out, [d for d, _ in plan])
     summary["wall_s"] = round(time.perf_counter() - start, 1)
     summary["threads"] = threads
-    _write_json(out / "summary.json", summary)
+    write_json(out / "summary.json", summary)
     return summary
-
-
-def read_metrics(run_dir) -> list[dict]:
-    import csv
-
-    with open(Path(run_dir) / "metrics.csv") as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 def summarise(out, directories) -> dict:
@@ -125,7 +118,7 @@ def summarise(out, directories) -> dict:
     groups: dict[str, list[dict]] = {}
     for directory in directories:
         name = directory.rsplit("-seed", 1)[0]
-        groups.setdefault(name, []).append(read_metrics(Path(out) / directory)[-1])
+        groups.setdefault(name, []).append(rundir.read_metrics(Path(out) / directory)[-1])
     summary = {"methods": {}}
     for name, lasts in groups.items():
         entry = {"runs": len(lasts), "iterations": int(lasts[0]["iteration"])}
@@ -136,9 +129,3 @@ def summarise(out, directories) -> dict:
                           "min": float(values.min()), "max": float(values.max())}
         summary["methods"][name] = entry
     return summary
-
-
-def _write_json(path: Path, data) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)

@@ -3,7 +3,7 @@
 :class:`ArmView` poses its own copy of the arm at a sample's joint angles, puts the ghost arm at
 the target posture, colours each muscle's tendon by its activation (:func:`activation_rgb`,
 blue at 0 to red at 1) and adds the target hand path and the hand's trail as decor lines.
-Import this only after :func:`ptl_mj.gl.require_gl`: MuJoCo picks its GL backend on import.
+Import this only after :func:`ptl_mj.viz.gl.require_gl`: MuJoCo picks its GL backend on import.
 """
 
 from __future__ import annotations
@@ -11,8 +11,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ptl_mj import gl
-from ptl_mj.arm import MUSCLES, load_physics
+from ptl_mj.viz import gl
+from ptl_mj.physics import names
+from ptl_mj.physics.arm import load_physics
+from ptl_mj.physics.names import MUSCLES
 from ptl_mj.suite.ptl_arm import Physics
 
 LOW_RGB = np.array([0.12, 0.32, 0.88])  # activation 0
@@ -39,10 +41,10 @@ class ArmView:
         try:
             self.camera = m.camera(preset.camera).id
         except KeyError:
-            names = [m.camera(i).name for i in range(m.ncam)]
+            cameras = [m.camera(i).name for i in range(m.ncam)]
             self.physics.free()
             raise ValueError(f"preset {preset.name!r}: camera {preset.camera!r} is not in the model; "
-                             f"cameras: {', '.join(names)}") from None
+                             f"cameras: {', '.join(cameras)}") from None
         self.tendons = np.array([m.actuator_trnid[m.actuator(n).id, 0] for n in MUSCLES])
         m.tendon_width[self.tendons] = preset.tendon_width
         m.vis.quality.offsamples = preset.samples
@@ -50,7 +52,7 @@ class ArmView:
         if not preset.ghost:
             for name in _GHOST:
                 m.geom_rgba[m.geom(name).id, 3] = 0.0
-            m.site_rgba[m.site("target_hand").id, 3] = 0.0
+            m.site_rgba[m.site(names.TARGET_HAND).id, 3] = 0.0
         self._option = mujoco.MjvOption()
         try:
             self.renderer = mujoco.Renderer(m, height, width)

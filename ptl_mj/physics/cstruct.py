@@ -5,7 +5,7 @@ the step (measured: 18 µs per step with Python callbacks, 5 µs with these). Nu
 ``mjModel*``/``mjData*`` pointers; this module finds where the fields they need sit inside
 those structs by compiling a probe model with distinctive values and searching the struct
 memory for them (every field must be found at the same place in two different probes). If
-that fails for any field, :func:`offsets` returns ``None`` and :mod:`ptl_mj.actuation` falls back to
+that fails for any field, :func:`offsets` returns ``None`` and :mod:`ptl_mj.physics.actuation` falls back to
 Python callbacks.
 """
 

@@ -2,13 +2,13 @@
 
 Each muscle is a ``general`` actuator on a tendon with ``dyntype="user"``, ``actdim="2"``
 (``mjData.act = [a, lce]``), ``gaintype="fixed" gainprm="0"`` and ``biastype="user"``; its
-parameters are the actuator's ``dynprm``/``biasprm`` (layout in :mod:`ptl_mj.muscle`). The
+parameters are the actuator's ``dynprm``/``biasprm`` (layout in :mod:`ptl_mj.physics.muscle`). The
 callbacks are pure functions of ``(model, data, id)``: several models and datas in one process
 never share state.
 
 Integration scheme: MuJoCo's Euler integrator advances ``act`` by ``h·act_dot``. The dynamics
 callback sets ``act_dot`` to the *step-averaged* derivative ``(x(t+h) − x(t))/h``, where
-``x(t+h)`` comes from :func:`ptl_mj.muscle._advance` (stiffness-adaptive RK4 with the tendon
+``x(t+h)`` comes from :func:`ptl_mj.physics.muscle.advance` (stiffness-adaptive RK4 with the tendon
 length moving at its current velocity). So the stiff fiber ODE is integrated accurately while
 MuJoCo integrates the rigid bodies; the tendon force applied over the step is ``F^T`` at its
 start. Each muscle's dynamics callback computes its muscle; its tendon force waits in
@@ -17,11 +17,11 @@ callbacks of the same evaluation.
 
 ``userdata[0:4]`` records the first invalid muscle state (``id + 1``, ``a``, ``lce``, ``lMT``):
 a non-finite value, or a fiber length outside (0, 10·lopt]. That muscle then gets zero force
-and rates so MuJoCo stays finite, and :meth:`ptl_mj.arm.Physics.step` raises
+and rates so MuJoCo stays finite, and :meth:`ptl_mj.physics.arm.Physics.step` raises
 :class:`MuscleStateError`.
 
 Speed: the callbacks are Numba ``cfunc``s that read the raw structs at offsets found by
-:mod:`ptl_mj._cstruct`, so a step costs no Python calls. Where those offsets cannot be
+:mod:`ptl_mj.physics.cstruct`, so a step costs no Python calls. Where those offsets cannot be
 established, Python callbacks calling the same compiled kernel are used instead
 (``backend()`` says which); both give bit-identical results (tested).
 """
@@ -34,8 +34,8 @@ import mujoco
 import numba
 from numba import carray, types
 
-from ptl_mj import _cstruct
-from ptl_mj.muscle import _advance, _rates
+from ptl_mj.physics import cstruct
+from ptl_mj.physics.muscle import advance, rates
 
 USER = int(mujoco.mjtDyn.mjDYN_USER)
 ERROR_SLOTS = 4  # userdata[0:4]; tendon forces follow at userdata[4 + id]
@@ -53,7 +53,7 @@ def _actuate(i, dynprm, biasprm, actadr, act, length, velocity, ctrl, act_dot, u
     ok = (math.isfinite(a) and math.isfinite(lmt) and math.isfinite(v) and math.isfinite(ctrl[i])
           and 0.0 < lce <= 10.0 * pd[1])
     if ok:
-        a1, lce1, force = _advance(pd, pb, a, lce, ctrl[i], h, lmt, v, 0.0)
+        a1, lce1, force = advance(pd, pb, a, lce, ctrl[i], h, lmt, v, 0.0)
         ok = math.isfinite(a1) and math.isfinite(lce1) and math.isfinite(force)
     if ok:
         act_dot[j] = (a1 - a) / h
@@ -76,7 +76,7 @@ def tendon_forces_at(dyntype, dynprm, biasprm, actadr, act, length, out):
     for i in range(dyntype.shape[0]):
         if dyntype[i] == USER:
             j = actadr[i]
-            out[i] = _rates(dynprm[i], biasprm[i], act[j], act[j + 1], length[i], 0.0)[2]
+            out[i] = rates(dynprm[i], biasprm[i], act[j], act[j + 1], length[i], 0.0)[2]
 
 
 # -- Python callbacks (fallback)
@@ -92,8 +92,8 @@ def _py_act_bias(m, d, i):
 
 # -- C callbacks
 def _compile_cfuncs(off):
-    f64p, i32p = _cstruct.load_f64_ptr, _cstruct.load_i32_ptr
-    load_f64 = _cstruct.load_f64
+    f64p, i32p = cstruct.load_f64_ptr, cstruct.load_i32_ptr
+    load_f64 = cstruct.load_f64
     o_dyn, o_bias, o_adr = off["m.actuator_dynprm"], off["m.actuator_biasprm"], off["m.actuator_actadr"]
     o_h = off["m.timestep"]
     o_act, o_dot, o_len = off["d.act"], off["d.act_dot"], off["d.actuator_length"]
@@ -124,7 +124,7 @@ _BACKEND = {}
 def backend() -> str:
     """``"cfunc"`` (C-speed callbacks) or ``"python"`` (fallback)."""
     if not _BACKEND:
-        off = _cstruct.offsets()
+        off = cstruct.offsets()
         if off is None:
             _BACKEND.update(name="python", dyn=_py_act_dyn, bias=_py_act_bias)
         else:

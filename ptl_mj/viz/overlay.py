@@ -4,7 +4,7 @@ Two layouts: :class:`Panel`, a side panel beside the 3D view (the run's label an
 d, the tracking error θ_T − θ per joint, the hand's distance to the target posture and to the
 precise path, one bar per muscle in its tendon's colour, the error over the whole episode with a
 cursor, and the colour scale); and :func:`text_box`, the same numbers in brief over the view
-(for side-by-side comparisons). A motion is anything with :class:`ptl_mj.render.Motion`'s fields.
+(for side-by-side comparisons). A motion is anything with :class:`ptl_mj.viz.render.Motion`'s fields.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from ptl_mj.arm import MUSCLES
-from ptl_mj.scene import activation_rgb
+from ptl_mj.physics.names import MUSCLES
+from ptl_mj.viz.scene import activation_rgb
 
 _SHORT = ("SF", "SE", "EF", "EE")
 _INK, _MUTED, _PAPER, _GRID = (25, 25, 30), (95, 95, 105), (248, 248, 250), (215, 215, 222)

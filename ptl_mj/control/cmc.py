@@ -1,0 +1,433 @@
+"""Computed muscle control (Thelen, Anderson and Delp 2003): the model-based reference.
+
+No learning: each 1 ms control step of a ``ptl_arm`` task turns the tracking error into four
+excitations with the arm's own model, read from ``env.physics``. The controller acts only
+through ``env.step(excitation)`` and never writes to the simulation's ``MjData``.
+
+1. PD feedback on the reference, in the paper's coordinates (θ1, θ2):
+   θ̈* = θ̈_ref + kv·(θ̇_ref − θ̇) + kp·(θ_ref − θ), with θ̈_ref = 0 on the constant-velocity
+   reach and θ, θ̇, θ_ref, θ̇_ref the observation's ``joint_angles``, ``joint_velocities``,
+   ``target`` and ``target_velocity`` (sensor noise included when the task adds it); the model
+   below (mass matrix, moment arms, fiber states) is the simulation's own, noise-free.
+2. Inverse dynamics: ``mj_inverse`` on a scratch copy of ``MjData`` with
+   qacc = (θ̈1*, θ̈2*/2, θ̈2*/2): the elbow's two hinges move equally, as the bisector equality
+   holds them. The generalized force g maps to (τ1, τ2) = (g0, (g1 + g2)/2) by virtual work
+   (δθ2 = δq_upper + δq_lower with the halves equal), as
+   :meth:`ptl_mj.physics.arm.Physics.joint_torques` maps the muscles' forces; the equality's own force
+   acts on the halves as (0, −f, f) and cancels in τ2.
+3. Static optimisation: minimise Σ a_i² subject to Σ_i r_i·F_i(a_i) = τ and a_min ≤ a_i ≤ 1
+   (SLSQP, ``scipy.optimize.minimize``), F_i linear in a (:func:`muscle_force_model`). The lower
+   bound is the muscles' a_min = 0.01 rather than 0, since forces use ā = max(a, a_min)
+   (paper eq. 1). A request beyond the muscles (no feasible point) takes the activations that
+   come closest, by bounded least squares (``scipy.optimize.lsq_linear``), and counts as
+   saturated: never NaN.
+4. Inverse activation dynamics (paper eq. 1): the excitation that moves ā toward the optimum a*
+   at the rate (a* − ā)/horizon, clipped to [0, 1] (clipping is counted).
+
+``python -m ptl_mj.cmc --task reach_stable [--json] [--noise] [--out DIR]`` runs one episode on
+the precise trajectory (``phased=False``, d = 1) and prints ``task.episode_metrics()`` and the
+saturation counts. ``--out DIR`` writes ``trajectory.npz`` (:mod:`ptl_mj.suite.rollout`, for
+``python -m ptl_mj.render DIR``), ``metrics.json`` (the metrics dict) and ``cmc.json`` (task,
+gains, saturation counts, wall time); existing files are kept unless ``--force``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from scipy import optimize
+
+from ptl_mj import suite
+from ptl_mj.physics import names
+from ptl_mj.physics.names import MUSCLES
+from ptl_mj.physics.muscle import BIASPRM_FIELDS, DYNPRM_FIELDS
+from ptl_mj.rundir import save_trajectory
+from ptl_mj.suite.rollout import record_episode
+
+TORQUE_TOLERANCE = 1e-6  # N·m: a static-optimisation residual above this means the request was not met
+TRAJECTORY, METRICS, SETTINGS = "trajectory.npz", "metrics.json", "cmc.json"
+
+
+@dataclasses.dataclass(frozen=True)
+class Gains:
+    """PD gains per joint (θ1, θ2), kp in 1/s² and kv in 1/s, and the activation ``horizon`` in s.
+
+    Defaults: critically damped (kv = 2·√kp) at 20 rad/s; activations asked to reach their
+    optimum within 10 ms, the look-ahead of Thelen et al. (2003). Measured on reach_stable
+    (mean hand error): kp = 100 gives 0.045 cm, 400 gives 0.020 cm, 1600 saturates the muscles
+    for a fifth of the reach and gives 0.23 cm.
+    """
+
+    kp: tuple[float, float] = (400.0, 400.0)
+    kv: tuple[float, float] = (40.0, 40.0)
+    horizon: float = 0.010
+
+    def __post_init__(self):
+        bad = []
+        for name in ("kp", "kv"):
+            value = getattr(self, name)
+            try:
+                pair = tuple(float(v) for v in value)
+            except (TypeError, ValueError):
+                pair = ()
+            if len(pair) != 2 or not all(math.isfinite(v) and v >= 0 for v in pair):
+                bad.append(f"{name}={value!r} (two finite numbers >= 0, one per joint)")
+            else:
+                object.__setattr__(self, name, pair)
+        h = self.horizon
+        if not (isinstance(h, (int, float)) and not isinstance(h, bool) and math.isfinite(h) and h > 0):
+            bad.append(f"horizon={h!r} (a finite number of seconds > 0)")
+        if not bad and not all(kp > 0 for kp in self.kp):
+            bad.append(f"kp={self.kp} (each joint needs position feedback > 0)")
+        if bad:
+            raise ValueError("bad CMC gains: " + "; ".join(bad))
+
+
+# --------------------------------------------------------------------------- the muscle as a function of a
+def muscle_params(model) -> dict[str, np.ndarray]:
+    """Each Thelen parameter (names of :data:`ptl_mj.physics.muscle.DYNPRM_FIELDS` and ``BIASPRM_FIELDS``)
+    as a (4,) array in :data:`ptl_mj.physics.arm.MUSCLES` order; ``"ids"`` holds the actuator ids."""
+    m = getattr(model, "ptr", model)
+    ids = np.array([m.actuator(name).id for name in MUSCLES])
+    out = {f: m.actuator_dynprm[ids, k].copy() for k, f in enumerate(DYNPRM_FIELDS)}
+    out.update({f: m.actuator_biasprm[ids, k].copy() for k, f in enumerate(BIASPRM_FIELDS)})
+    out["ids"] = ids
+    return out
+
+
+def force_velocity(v, c, af, flen, threshold):
+    """Thelen's force-velocity multiplier f_v (paper eq. 5): the inverse of ``muscle.dlce_norm``.
+
+    ``v``: fiber velocity in vmax·lopt/s (negative shortening); ``c = 0.25 + 0.75·ā``; the fiber's
+    active force is ā·f_l·f_v. Like OpenSim the curve is continued linearly (C¹) outside
+    f_v ∈ (0, threshold·Flen): below v = −c and above the lengthening threshold.
+    """
+    v, c = np.asarray(v, float), np.asarray(c, float)
+    k = (2.0 + 2.0 / af) / (flen - 1.0)
+    b_top = k * flen * (1.0 - threshold)  # Thelen's b/(ā·f_l) at f_v = threshold·Flen
+    v_top = c * (threshold * flen - 1.0) / b_top
+    shortening = (c + v) / (c - np.minimum(v, 0.0) / af)  # −c ≤ v ≤ 0
+    below = (v + c) / (c * (1.0 + 1.0 / af))  # v < −c
+    lengthening = (c + v * k * flen) / (c + np.maximum(v, 0.0) * k)  # 0 < v ≤ v_top
+    above = threshold * flen + (v - v_top) * b_top**2 / (c * b_top + c * (threshold * flen - 1.0) * k)
+    return np.where(v < -c, below, np.where(v <= 0, shortening, np.where(v <= v_top, lengthening, above)))
+
+
+def muscle_force_model(p: dict, activation, fiber_length, mtu_velocity):
+    """Tendon force as a function of activation at the current fiber state: F_i(a) = a·G_i + P_i (N).
+
+    G_i = F0·f_l(l̃)·f_v(ṽ)·cos φ and P_i = F0·f_pe(l̃)·cos φ (paper eq. 2-5: fiber force along
+    the tendon, which balances the tendon force), with l̃ and φ of the current fiber length
+    (constant-width pennation, eq. 2). The fiber velocity is the rigid-tendon one,
+    l̇ce = l̇MT·cos φ: the velocity the fiber has once its force settles (the instantaneous l̇ce
+    also carries the transient of the last excitation change, and tracked worse). f_v's
+    activation-dependent shape c = 0.25 + 0.75·ā is frozen at the current ā, so F is linear
+    in a. At rest with the fiber in equilibrium the model is exact for any a; what it leaves out
+    is the fiber's own reaction (a stronger pull stretches the tendon and shortens the fiber,
+    moving f_l), which the feedback absorbs. Returns (G, P), each (4,) in N.
+    """
+    lopt, f0 = p["optimal_fiber_length"], p["max_isometric_force"]
+    height = lopt * np.sin(p["pennation_angle"])
+    sin_max = np.sin(p["max_pennation_angle"])
+    lce = np.maximum(fiber_length, height / sin_max)
+    pennated = p["pennation_angle"] > 2.2e-16
+    cos_phi = np.where(pennated, np.sqrt(1.0 - np.minimum(height / lce, sin_max) ** 2), 1.0)
+    ln = lce / lopt
+    f_l = np.exp(-((ln - 1.0) ** 2) / p["active_shape"])
+    f_pe = np.where(ln > 1.0, np.expm1(p["passive_shape"] * (ln - 1.0) / p["muscle_strain_at_max_force"])
+                    / np.expm1(p["passive_shape"]), 0.0)
+    a_bar = np.clip(activation, p["minimum_activation"], 1.0)
+    v = np.asarray(mtu_velocity, float) * cos_phi / (p["max_contraction_velocity"] * lopt)
+    f_v = force_velocity(v, 0.25 + 0.75 * a_bar, p["force_velocity_shape"], p["max_lengthening_force"],
+                         p["fv_linear_threshold"])
+    return f0 * f_l * f_v * cos_phi, f0 * f_pe * cos_phi
+
+
+# --------------------------------------------------------------------------- static optimisation
+@dataclasses.dataclass(frozen=True)
+class Allocation:
+    """One static optimisation: ``activation`` (4,), the ``torque`` (2,) in N·m those activations
+    give by the model, and ``feasible`` (the request met within :data:`TORQUE_TOLERANCE`)."""
+
+    activation: np.ndarray
+    torque: np.ndarray
+    feasible: bool
+
+
+def static_optimization(torque_matrix, torque, lower, upper, start=None) -> Allocation:
+    """min Σ a_i² subject to ``torque_matrix @ a == torque`` and ``lower <= a <= upper`` (SLSQP).
+
+    ``torque_matrix`` (2, 4) holds r_i·G_i (N·m per unit activation), ``torque`` (2,) the request
+    net of passive forces; ``start`` warm-starts SLSQP. If a joint's request lies beyond what its
+    muscles give at their bounds, or SLSQP finds no point meeting it within 1e-6 N·m, the bounded
+    least-squares activations minimising ‖torque_matrix @ a − torque‖ (``lsq_linear``, BVLS) are
+    returned with ``feasible=False``.
+    """
+    A, b = np.asarray(torque_matrix, float), np.asarray(torque, float)
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    if A.shape != (2, 4) or b.shape != (2,):
+        raise ValueError(f"torque_matrix must be (2, 4) and torque (2,), got {A.shape} and {b.shape}")
+    if not (np.isfinite(A).all() and np.isfinite(b).all()):
+        raise ValueError(f"static optimisation needs finite numbers, got torque {b.tolist()} and "
+                         f"torque matrix {A.tolist()}")
+    scale = np.maximum(np.abs(A).max(axis=1), 1e-9)  # each joint's row in units of its strongest pull
+    An, bn = A / scale[:, None], b / scale
+    # each joint alone can reach no further than its muscles at their bounds: beyond that, skip SLSQP
+    reach = np.sort(np.stack([A * lower, A * upper]), axis=0).sum(axis=2)
+    if ((b >= reach[0] - TORQUE_TOLERANCE) & (b <= reach[1] + TORQUE_TOLERANCE)).all():
+        x0 = np.clip(lower if start is None else start, lower, upper)
+        res = optimize.minimize(
+            lambda a: a @ a, x0, jac=lambda a: 2.0 * a, method="SLSQP", bounds=optimize.Bounds(lower, upper),
+            constraints=[{"type": "eq", "fun": lambda a: An @ a - bn, "jac": lambda a: An}],
+            options={"ftol": 1e-9, "maxiter": 100})
+        if res.success and np.isfinite(res.x).all():
+            a = np.clip(res.x, lower, upper)
+            if np.abs(A @ a - b).max() <= TORQUE_TOLERANCE:
+                return Allocation(a, A @ a, True)
+    fit = optimize.lsq_linear(An, bn, bounds=(lower, upper), method="bvls", tol=1e-12)
+    a = np.clip(fit.x, lower, upper)
+    return Allocation(a, A @ a, bool(np.abs(A @ a - b).max() <= TORQUE_TOLERANCE))
+
+
+def excitation_for(p: dict, activation, target, horizon):
+    """Paper eq. 1 solved for u: ȧ = (u − ā)/τ = (target − ā)/horizon, so u = ā + τ·(target − ā)/horizon
+    with τ = τ_act·(0.5 + 1.5ā) when rising (u > ā), τ_deact/(0.5 + 1.5ā) when falling.
+    Returns the excitation before clipping to [0, 1]."""
+    a_bar = np.clip(activation, p["minimum_activation"], 1.0)
+    tau = np.where(target > a_bar, p["activation_time_constant"] * (0.5 + 1.5 * a_bar),
+                   p["deactivation_time_constant"] / (0.5 + 1.5 * a_bar))
+    return a_bar + tau * (target - a_bar) / horizon
+
+
+# --------------------------------------------------------------------------- the controller
+class ComputedMuscleControl:
+    """CMC as a policy for a ``ptl_arm`` environment: ``controller(time_step) -> excitations``.
+
+    Reads the model and the muscles' state from ``env.physics`` and runs inverse dynamics on its
+    own ``MjData``. :attr:`log` keeps, per call: ``torque`` (τ requested, N·m),
+    ``muscle_torque`` (what the optimum gives by the force model), ``feasible``,
+    ``activation_target`` (a*), ``excitation_demand`` (before clipping) and ``excitation``
+    (as sent, in [0, 1]).
+    """
+
+    def __init__(self, env, gains: Gains | None = None):
+        self.env = env
+        self.gains = Gains() if gains is None else gains
+        m = env.physics.model.ptr
+        self._model = m
+        self._scratch = mujoco.MjData(m)
+        self.params = muscle_params(m)
+        self._dofs = np.array([m.joint(n).dofadr[0] for n in names.JOINTS])
+        self._actadr = m.actuator_actadr[self.params["ids"]]
+        self._lower, self._upper = self.params["minimum_activation"].copy(), np.ones(4)
+        self._kp, self._kv = np.array(self.gains.kp), np.array(self.gains.kv)
+        self.reset_log()
+
+    def reset_log(self) -> None:
+        self.log = {k: [] for k in ("torque", "muscle_torque", "feasible", "activation_target",
+                                    "excitation_demand", "excitation")}
+        self._previous = None
+
+    def desired_accelerations(self, observation) -> np.ndarray:
+        """θ̈* = kv·(θ̇_ref − θ̇) + kp·(θ_ref − θ) in rad/s² (θ̈_ref = 0 on the reach)."""
+        return (self._kv * (observation["target_velocity"] - observation["joint_velocities"])
+                + self._kp * (observation["target"] - observation["joint_angles"]))
+
+    def inverse_dynamics(self, acceleration) -> np.ndarray:
+        """(τ1, τ2) in N·m giving joint accelerations (θ̈1, θ̈2) at the current state (``mj_inverse``
+        on a scratch copy of the simulation's ``MjData``)."""
+        m, s = self._model, self._scratch
+        mujoco.mj_copyData(s, m, self.env.physics.data.ptr)
+        s.qacc[:] = 0.0
+        s.qacc[self._dofs] = (acceleration[0], acceleration[1] / 2, acceleration[1] / 2)
+        mujoco.mj_inverse(m, s)
+        g = s.qfrc_inverse[self._dofs]
+        return np.array([g[0], (g[1] + g[2]) / 2])
+
+    def torque_model(self) -> tuple[np.ndarray, np.ndarray]:
+        """(torque matrix (2, 4) of r_i·G_i in N·m per unit activation, passive torque (2,) in N·m)
+        at the current state: joint j gets Σ_i r_i·F_i(a_i) over its two muscles (eq. 8)."""
+        physics = self.env.physics
+        d = physics.data.ptr
+        G, P = muscle_force_model(self.params, d.act[self._actadr], d.act[self._actadr + 1],
+                                  d.actuator_velocity[self.params["ids"]])
+        r = physics.moment_arms()
+        A = np.zeros((2, 4))
+        A[0, :2], A[1, 2:] = r[:2] * G[:2], r[2:] * G[2:]
+        return A, np.array([r[:2] @ P[:2], r[2:] @ P[2:]])
+
+    def __call__(self, time_step) -> np.ndarray:
+        torque = self.inverse_dynamics(self.desired_accelerations(time_step.observation))
+        A, passive = self.torque_model()
+        alloc = static_optimization(A, torque - passive, self._lower, self._upper, start=self._previous)
+        self._previous = alloc.activation
+        demand = excitation_for(self.params, self.env.physics.data.act[self._actadr], alloc.activation,
+                                self.gains.horizon)
+        u = np.clip(demand, 0.0, 1.0)
+        for key, value in (("torque", torque), ("muscle_torque", alloc.torque + passive),
+                           ("feasible", alloc.feasible), ("activation_target", alloc.activation),
+                           ("excitation_demand", demand), ("excitation", u)):
+            self.log[key].append(value)
+        return u
+
+    def summary(self) -> dict:
+        """Over the logged steps: ``saturated_steps`` (torque request beyond the muscles),
+        ``clipped_excitations`` (demands outside [0, 1], counted per muscle and step), the largest
+        torque residual where the request was met and the largest shortfall where it was not (N·m)."""
+        n = len(self.log["feasible"])
+        feasible = np.array(self.log["feasible"], bool)
+        residual = (np.abs(np.array(self.log["torque"]) - np.array(self.log["muscle_torque"])).max(axis=1)
+                    if n else np.zeros(0))
+        demand = np.array(self.log["excitation_demand"]).reshape(-1, 4)
+        return {
+            "steps": n,
+            "saturated_steps": int((~feasible).sum()),
+            "clipped_excitations": int(((demand < 0) | (demand > 1)).sum()),
+            "max_torque_residual_Nm": float(residual[feasible].max()) if feasible.any() else 0.0,
+            "max_torque_shortfall_Nm": float(residual[~feasible].max()) if (~feasible).any() else 0.0,
+        }
+
+
+# --------------------------------------------------------------------------- one episode
+def make_env(task: str = "reach_stable", duration: float | None = None, noise: bool = False, seed: int = 0):
+    """The task on its precise trajectory (``phased=False``: d = 1); noises off unless ``noise``."""
+    kwargs = {"phased": False, "random": seed}
+    if not noise:
+        kwargs.update(sensor_noise=None, execution_noise=None)
+    if duration is not None:
+        kwargs["duration"] = duration
+    return suite.load("ptl_arm", task, task_kwargs=kwargs)
+
+
+def run_episode(env, gains: Gains | None = None, task_name: str = "", progress=None):
+    """One CMC episode: returns (``task.episode_metrics()``, trajectory for
+    :func:`ptl_mj.suite.rollout.save_trajectory`, :meth:`ComputedMuscleControl.summary`).
+
+    ``progress(step, total)``, if given, is called after every control step."""
+    controller = ComputedMuscleControl(env, gains)
+    total = env.task.steps
+    policy = controller
+    if progress is not None:
+        def policy(time_step):
+            u = controller(time_step)
+            progress(len(controller.log["feasible"]), total)
+            return u
+    trajectory = record_episode(env, policy, task_name)
+    return env.task.episode_metrics(), trajectory, controller.summary()
+
+
+class _Bar:
+    """A one-line progress bar on stderr, redrawn every 2 % of the episode."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream, self.start, self.shown = stream, time.perf_counter(), -1
+
+    def __call__(self, step, total):
+        percent = 100 * step // total
+        if percent // 2 == self.shown and step < total:
+            return
+        self.shown = percent // 2
+        elapsed = time.perf_counter() - self.start
+        filled = 25 * step // total
+        self.stream.write(f"\r[{'#' * filled}{'.' * (25 - filled)}] {step}/{total} steps  {elapsed:5.1f} s")
+        if step >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _check_out(out: Path, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {out} exists and is not a directory")
+    taken = [name for name in (TRAJECTORY, METRICS, SETTINGS) if (out / name).exists()]
+    if taken and not force:
+        raise FileExistsError(f"{out} already holds {', '.join(taken)}; pass --force to overwrite")
+
+
+def _write_json(path: Path, data: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    tmp.replace(path)
+
+
+def main(argv=None) -> int:
+    tasks = suite.TASKS_BY_DOMAIN["ptl_arm"]
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.cmc",
+                                     description="Computed muscle control (Thelen, Anderson and Delp 2003) "
+                                                 "on a ptl_arm task's precise trajectory: one episode, "
+                                                 "its metrics.")
+    parser.add_argument("--task", default="reach_stable", help=f"one of {', '.join(tasks)} (default reach_stable)")
+    parser.add_argument("--duration", type=float, help="reach time in s (default: the task's, 10 s)")
+    parser.add_argument("--noise", action="store_true", help="turn on the task's default sensor and execution noise")
+    parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    parser.add_argument("--kp", type=float, nargs="+", metavar="KP", help="position gain(s) in 1/s², one or "
+                        "one per joint (default 400)")
+    parser.add_argument("--kv", type=float, nargs="+", metavar="KV", help="velocity gain(s) in 1/s (default 40)")
+    parser.add_argument("--horizon", type=float, help="activation horizon in s (default 0.01)")
+    parser.add_argument("--out", type=Path, help=f"write {TRAJECTORY}, {METRICS} and {SETTINGS} here")
+    parser.add_argument("--force", action="store_true", help="overwrite those files in --out")
+    parser.add_argument("--json", action="store_true", help="end with the metrics as one line of JSON")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    if args.task not in tasks:
+        parser.error(f"unknown task {args.task!r}; valid tasks: {', '.join(tasks)}")
+    defaults = Gains()
+    try:
+        gains = Gains(kp=_per_joint(args.kp, defaults.kp), kv=_per_joint(args.kv, defaults.kv),
+                      horizon=defaults.horizon if args.horizon is None else args.horizon)
+    except ValueError as err:
+        parser.error(str(err))
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        parser.error(f"--duration must be a positive number of seconds, got {args.duration}")
+    try:
+        if args.out is not None:
+            _check_out(args.out, args.force)
+        env = make_env(args.task, args.duration, args.noise, args.seed)
+    except (FileExistsError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    try:
+        if args.out is not None:
+            args.out.mkdir(parents=True, exist_ok=True)
+        start = time.perf_counter()
+        metrics, trajectory, summary = run_episode(env, gains, args.task, progress=None if args.quiet else _Bar())
+        wall = time.perf_counter() - start
+    except OSError as err:
+        print(f"error: cannot write to --out {args.out}: {err.strerror or err}", file=sys.stderr)
+        return 2
+    finally:
+        env.physics.free()
+    for key, value in metrics.items():
+        print(f"{key}: {value:.6g}" if isinstance(value, float) else f"{key}: {value}")
+    print(f"saturation: {summary['saturated_steps']} of {summary['steps']} steps asked for more torque than "
+          f"the muscles have (largest shortfall {summary['max_torque_shortfall_Nm']:.3g} N·m); "
+          f"{summary['clipped_excitations']} excitations clipped to [0, 1]")
+    print(f"wall time: {wall:.1f} s for {summary['steps']} steps", file=sys.stderr)
+    if args.out is not None:
+        save_trajectory(args.out / TRAJECTORY, trajectory)
+        _write_json(args.out / METRICS, metrics)
+        _write_json(args.out / SETTINGS, {"method": "cmc", "task": args.task, "duration": env.task.steps
+                                          * env.task.timestep, "noise": args.noise, "seed": args.seed,
+                                          "gains": dataclasses.asdict(gains), **summary,
+                                          "wall_s": round(wall, 3)})
+        print(f"wrote {args.out / TRAJECTORY}, {args.out / METRICS}, {args.out / SETTINGS}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(metrics))
+    return 0
+
+
+def _per_joint(values, default):
+    if values is None:
+        return default
+    return tuple(values) * 2 if len(values) == 1 else tuple(values)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,136 @@
+"""The learner of Algorithm 1: the improved Q-network on a ``ptl_mj.suite`` task, and its policy.
+
+Per step, in Algorithm 1's order: the task applies the excitation (with execution noise,
+eq. 30) and steps the arm, measures the true error and evaluates it (eq. 20-21), adds sensor
+noise to the state (eq. 28-29); the learner evaluates Q(s'), makes one TD step (eq. 22) and
+forms the next excitation by eq. 18 from Q(s'). The task updates the phase d after each
+iteration (eq. 16-17).
+
+The episode runs as one compiled loop (:mod:`ptl_mj.learn.episode`) that does what
+``dm_control``'s ``Environment.step`` does through the task's ``before_step``/``after_step``/
+``get_reward`` — a test holds it step-for-step identical to driving ``env.step`` — at about a
+tenth of the cost.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from dm_control.rl.control import PhysicsError
+
+from ptl_mj import rundir, suite
+from ptl_mj.learn import config as configs
+from ptl_mj.learn import episode
+from ptl_mj.learn.qnet import OnlineUpdate, QNetwork
+from ptl_mj.physics import actuation
+from ptl_mj.physics.arm import SIMULATION_LOCK
+from ptl_mj.suite.rollout import episode_trajectory
+
+
+def state_scales(cfg: dict) -> np.ndarray:
+    """Per-input factors (1/scale); 10 inputs when the target velocity is one (state.target_velocity_scale > 0)."""
+    s = cfg["state"]
+    scales = [s["angle_scale"], s["velocity_scale"], s["angle_scale"], s["error_scale"]]
+    if s["target_velocity_scale"] > 0:
+        scales.append(s["target_velocity_scale"])
+    return 1.0 / np.repeat(scales, 2)
+
+
+def state_vector(angles, velocities, target, target_velocity, scales) -> np.ndarray:
+    """The network's input: (θ, θ̇, θ_T, θ_T − θ[, θ̇_T]) of the observed (noisy) state, normalised."""
+    parts = (angles, velocities, target, target - angles) + ((target_velocity,) if len(scales) == 10 else ())
+    return np.concatenate(parts) * scales
+
+
+class Learner:
+    """The Q-network, its compiled online update and the task it trains on."""
+
+    def __init__(self, cfg: dict):
+        self.cfg = cfg
+        self.net = QNetwork(configs.qnet_config(cfg), seed=cfg["seed"])
+        self.update = OnlineUpdate(self.net)
+        self.scales = state_scales(cfg)
+        self.env = suite.load("ptl_arm", cfg["task"]["name"], task_kwargs=configs.task_kwargs(cfg))
+        self.task, self.physics = self.env.task, self.env.physics
+        self.compiled = episode.CompiledEpisode(self.physics, self.task, self.update, self.scales)
+
+    def close(self):
+        self.physics.free()
+
+    def iteration(self, record: bool = False) -> tuple[dict, dict | None]:
+        """One episode of T steps, learning online. Returns its metrics (and the trajectory)."""
+        with SIMULATION_LOCK.shared():  # other threads may be loading models (ptl_mj.learn.experiment)
+            return self._iteration(record)
+
+    def _iteration(self, record):
+        task, physics, update = self.task, self.physics, self.update
+        self.env.reset()
+        s = state_vector(*task.observed(), self.scales)
+        u = update.excitation(update.q(s))
+        status, step, total_u, rec = self.compiled.run(s, u, record=record)
+        if status == episode.MUSCLE_ERROR:
+            actuation.raise_if_invalid(physics.model.ptr, physics.data.ptr)
+        if status == episode.MUJOCO_WARNING:
+            raise PhysicsError(f"MuJoCo flagged an invalid physics state at step {step} "
+                               f"(t = {physics.data.time:.3f} s): {_warnings(physics)}")
+        if status == episode.NOT_FINITE:
+            raise FloatingPointError(f"joint angles turned non-finite at step {step}")
+        task.record_external_steps(physics, step)
+        metrics = task.episode_metrics()
+        metrics["mean_excitation"] = float(total_u / (4 * task.steps))
+        if not math.isfinite(metrics["mean_excitation"]):
+            raise FloatingPointError("the Q-network diverged: excitations are not finite")
+        traj = episode_trajectory(task, self.cfg["task"]["name"], metrics["d"], *rec) if record else None
+        return metrics, traj
+
+    # -- checkpoints
+    def state(self) -> dict:
+        return {"net": self.net.state_dict(), "d": self.task.d, "random": self.task.random.get_state()}
+
+    def load_state(self, state: dict) -> None:
+        self.net.load_state_dict(state["net"])  # copies into the same storage the kernel views
+        self.task.schedule.d = int(state["d"])
+        self.task.random.set_state(state["random"])
+
+
+def _warnings(physics) -> str:
+    counts = physics.data.warning.number
+    return ", ".join(name for name, n in zip(mujoco.mjtWarning.__members__, counts) if n) or "unknown"
+
+
+# -- using a trained network
+
+class Policy:
+    """A trained network as a policy for the task it was trained on (weights frozen).
+
+    ``policy(time_step) -> excitations``; ``task_name`` and ``task_kwargs`` rebuild its task."""
+
+    def __init__(self, cfg: dict, net_state: dict, d: int | None = None):
+        self.cfg = cfg
+        self.net = QNetwork(configs.qnet_config(cfg))
+        self.net.load_state_dict(net_state)
+        self.update = OnlineUpdate(self.net)
+        self.scales = state_scales(cfg)
+        self.task_name = cfg["task"]["name"]
+        self.task_kwargs = configs.task_kwargs(cfg)
+        if d is not None and self.task_kwargs["phased"]:
+            self.task_kwargs["initial_d"] = d
+
+    def __call__(self, time_step) -> np.ndarray:
+        o = time_step.observation
+        return self.update.excitation(self.update.q(state_vector(
+            o["joint_angles"], o["joint_velocities"], o["target"], o["target_velocity"], self.scales)))
+
+
+def load_policy(path) -> Policy:
+    """The policy in a checkpoint (``checkpoint.pt`` or its run directory)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / rundir.CHECKPOINT
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}")
+    ckpt = rundir.read_checkpoint(path)
+    return Policy(ckpt["config"], ckpt["learner"]["net"], d=ckpt["learner"]["d"])

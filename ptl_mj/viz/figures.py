@@ -1,0 +1,217 @@
+"""The paper's figures from saved runs: ``python -m ptl_mj.figures RUN_DIR [RUN_DIR ...] --out DIR``.
+
+A RUN_DIR is a training run (``metrics.csv``, ``config.toml``, ``trajectory.npz``) or a folder
+of runs (an experiment's output, e.g. ``results/paper``). Runs are grouped by their config's
+name; groups named after the paper's four methods make Figs. 6-9, ``p2p_stable`` and
+``p2p_unstable`` Figs. 10-11. Written (PNG):
+
+- ``fig6_error.png``: mean hand error vs iteration, median and interquartile band over seeds;
+- ``fig7_allowed_error.png``: allowed error ē_T (eq. 14) and phase d vs iteration;
+- ``fig8_excitation_force.png``: u_i(t) and F_i^T(t) of the final iteration (first PTL-with-noise run);
+- ``fig9_postures.png``: arm postures during the final iteration against the precise trajectory,
+  and θ1(t), θ2(t) against it;
+- ``fig10_p2p_stable.png``, ``fig11_p2p_unstable.png``: the point-to-point runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ptl_mj.learn import config as configs# noqa: E402
+from ptl_mj.physics.arm import MUSCLES, load_physics  # noqa: E402
+from ptl_mj.rundir import load_trajectory  # noqa: E402
+from ptl_mj.suite import ptl_arm  # noqa: E402
+
+METHODS = ("qnet", "qnet_noise", "ptl", "ptl_noise")
+LABELS = {"qnet": "Q-network", "qnet_noise": "Q-network + noise", "ptl": "PTL", "ptl_noise": "PTL + noise"}
+COLORS = {"qnet": "tab:gray", "qnet_noise": "tab:orange", "ptl": "tab:blue", "ptl_noise": "tab:red"}
+MUSCLE_LABELS = [m.replace("_", " ") for m in MUSCLES]
+
+
+class Run:
+    def __init__(self, path: Path):
+        self.path = path
+        self.config = configs.loads((path / "config.toml").read_text(), source=str(path / "config.toml"))
+        with open(path / "metrics.csv") as f:
+            rows = list(csv.DictReader(f))
+        if not rows:
+            raise ValueError(f"{path / 'metrics.csv'} has no iterations")
+        self.metrics = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+        self.name = self.config["name"]
+
+    def trajectory(self):
+        return load_trajectory(self.path / "trajectory.npz")
+
+
+def find_runs(paths) -> list[Run]:
+    runs = []
+    for p in map(Path, paths):
+        if (p / "metrics.csv").is_file():
+            runs.append(Run(p))
+        elif p.is_dir():
+            subs = sorted(q for q in p.iterdir() if (q / "metrics.csv").is_file())
+            if not subs:
+                raise FileNotFoundError(f"{p} holds no run (no metrics.csv in it or its subfolders)")
+            runs += [Run(q) for q in subs]
+        else:
+            raise FileNotFoundError(f"run directory not found: {p}")
+    return runs
+
+
+def _band(ax, runs, key, color, label, scale=1.0):
+    n = min(len(r.metrics[key]) for r in runs)
+    values = np.array([r.metrics[key][:n] for r in runs]) * scale
+    it = runs[0].metrics["iteration"][:n]
+    q1, med, q3 = np.percentile(values, [25, 50, 75], axis=0)
+    ax.plot(it, med, color=color, label=f"{label} (n={len(runs)})")
+    if len(runs) > 1:
+        ax.fill_between(it, q1, q3, color=color, alpha=0.25, linewidth=0)
+
+
+def fig_error(groups, out):
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for m in METHODS:
+        if m in groups:
+            _band(ax, groups[m], "mean_hand_error_cm", COLORS[m], LABELS[m])
+    ax.axhline(0.746, color="k", lw=0.8, ls=":", label="paper, PTL + noise (0.746 cm)")
+    ax.set(yscale="log", xlabel="iteration", ylabel="mean hand error (cm)",
+           title="Fig. 6: error against the precise trajectory (median, IQR over seeds)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    return _save(fig, out / "fig6_error.png")
+
+
+def fig_allowed(groups, out):
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for m in METHODS:
+        if m in groups:
+            _band(ax1, groups[m], "allowed_error", COLORS[m], LABELS[m])
+            _band(ax2, groups[m], "d", COLORS[m], LABELS[m])
+    ax1.set(ylabel="allowed error ē_T (rad)", title="Fig. 7: allowed error and phase (median, IQR over seeds)")
+    ax2.set(yscale="log", xlabel="iteration", ylabel="phase d (steps)")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+    ax1.legend(fontsize=8)
+    return _save(fig, out / "fig7_allowed_error.png")
+
+
+def fig_excitation(run: Run, out):
+    traj = run.trajectory()
+    t = traj["t"]
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for i, label in enumerate(MUSCLE_LABELS):
+        ax1.plot(t[1:], traj["excitation"][1:, i], lw=0.6, label=label)
+        ax2.plot(t, traj["tendon_force"][:, i], lw=0.8, label=label)
+    ax1.set(ylabel="excitation u (1)", ylim=(0, 1),
+            title=f"Fig. 8: final iteration of {run.path.name} (d = {traj['d']})")
+    ax2.set(xlabel="time (s)", ylabel="tendon force F^T (N)")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
+    return _save(fig, out / "fig8_excitation_force.png")
+
+
+def _arm_points(physics, theta):
+    """Shoulder, elbow and hand (x, z) in m at joint angles ``theta``."""
+    l1 = physics.link_lengths()[0]
+    elbow = np.array([l1 * np.sin(theta[0]), -l1 * np.cos(theta[0])])
+    return np.array([[0.0, 0.0], elbow, physics.hand_at(theta)])
+
+
+def fig_motion(physics, run: Run, path, title):
+    traj = run.trajectory()
+    t, theta, precise = traj["t"], traj["theta"], traj["theta_precise"]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1, 1.3]})
+    for k, idx in enumerate(np.linspace(0, len(t) - 1, 6).astype(int)):
+        shade = 0.25 + 0.75 * k / 5
+        p, q = _arm_points(physics, theta[idx]), _arm_points(physics, precise[idx])
+        ax1.plot(q[:, 0], q[:, 1], "-", color="tab:green", alpha=0.5, lw=3, label="precise" if k == 0 else None)
+        ax1.plot(p[:, 0], p[:, 1], "o-", color=(0.8 * (1 - shade), 0.1, 0.6 * shade),
+                 lw=1.5, ms=3, label="learned" if k == 0 else None)
+        ax1.annotate(f"{t[idx]:.0f} s", p[2], fontsize=7, xytext=(3, -8), textcoords="offset points")
+    hand, ref = physics.hand_at(theta), physics.hand_at(precise)
+    ax1.plot(ref[:, 0], ref[:, 1], color="tab:green", lw=0.8, ls="--")
+    ax1.plot(hand[:, 0], hand[:, 1], color="k", lw=0.6)
+    ax1.set(aspect="equal", xlabel="x (m)", ylabel="z (m)", title="postures (every 2 s) and hand path")
+    ax1.legend(fontsize=8, loc="lower left")
+    ax1.grid(alpha=0.3)
+    for j, name in enumerate(("θ1 shoulder", "θ2 elbow")):
+        c = ("tab:blue", "tab:red")[j]
+        ax2.plot(t, precise[:, j], color=c, ls="--", lw=1, label=f"{name}, precise")
+        ax2.plot(t, traj["theta_target"][:, j], color=c, ls=":", lw=0.8, label=f"{name}, target (d = {traj['d']})")
+        ax2.plot(t, theta[:, j], color=c, lw=1.2, label=f"{name}, learned")
+    error = np.linalg.norm(hand - ref, axis=1)[1:].mean() * 100
+    ax2.set(xlabel="time (s)", ylabel="joint angle (rad)", title=f"joint angles (mean hand error {error:.2f} cm)")
+    ax2.legend(fontsize=7)
+    ax2.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def make_figures(paths, out) -> list[Path]:
+    out = Path(out)
+    runs = find_runs(paths)
+    out.mkdir(parents=True, exist_ok=True)
+    groups: dict[str, list[Run]] = {}
+    for r in runs:
+        groups.setdefault(r.name, []).append(r)
+    physics = load_physics(cls=ptl_arm.Physics)  # the arm's geometry, for postures and hand paths
+    try:
+        return _figures(physics, groups, out)
+    finally:
+        physics.free()
+
+
+def _figures(physics, groups, out) -> list[Path]:
+    written = []
+    if any(m in groups for m in METHODS):
+        written += [fig_error(groups, out), fig_allowed(groups, out)]
+        showcase = next((groups[m][0] for m in ("ptl_noise", "ptl", "qnet_noise", "qnet") if m in groups), None)
+        written.append(fig_excitation(showcase, out))
+        written.append(fig_motion(physics, showcase, out / "fig9_postures.png",
+                                  f"Fig. 9: final iteration of {showcase.path.name}"))
+    for name, fig_no in (("p2p_stable", 10), ("p2p_unstable", 11)):
+        if name in groups:
+            written.append(fig_motion(physics, groups[name][0], out / f"fig{fig_no}_{name}.png",
+                                      f"Fig. {fig_no}: point-to-point from the "
+                                      f"{name.split('_')[1]} start ({groups[name][0].path.name})"))
+    if not written:
+        raise ValueError(f"no run is one of {', '.join(METHODS)}, p2p_stable or p2p_unstable: "
+                         f"found {', '.join(sorted(groups))}")
+    return written
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.figures", description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", help="run directories or folders of runs")
+    parser.add_argument("--out", required=True, type=Path, help="folder for the PNGs")
+    args = parser.parse_args(argv)
+    try:
+        for path in make_figures(args.runs, args.out):
+            print(path)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

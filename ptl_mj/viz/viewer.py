@@ -1,0 +1,219 @@
+"""Interactive viewer: ``python -m ptl_mj.viewer --task reach_stable [--policy zero|random|PATH]``.
+
+Opens dm_control's viewer (a GLFW window) on a ``ptl_arm`` task driven by a policy:
+``zero`` (all excitations 0), ``random`` (uniform excitations in [0, 1) from a seeded RNG) or
+the path of a learner checkpoint (loaded with ``ptl_mj.learn.learner.load_policy``; its task and task
+arguments are used unless ``--task``/``--duration`` say otherwise). The translucent green ghost
+arm shows the current phased target posture θ_T(t); the red lines are the muscles.
+
+The window needs a display: on a machine without one, run it under Xvfb, e.g.
+``xvfb-run -a python -m ptl_mj.viewer``. The simulation starts running (``--paused``: paused);
+Space pauses, Backspace restarts the episode (the phase schedule carries over, as in
+training), F1 shows dm_control's key help. The free camera starts at the model's ``side`` view
+(orbit with the mouse); ``[`` and ``]`` cycle through the model's cameras ``side`` and ``wide``,
+Esc returns to the free camera.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+DOMAIN = "ptl_arm"
+NO_DISPLAY = ("no display: the viewer opens a window and needs an X display (DISPLAY is unset); "
+              "run it under Xvfb, e.g. xvfb-run -a python -m ptl_mj.viewer --task reach_stable")
+_INITIAL_CAMERA = "side"  # the model's camera whose view the free camera starts from
+
+
+class ViewerError(RuntimeError):
+    """The viewer cannot start (no display, wrong OpenGL backend, no learner)."""
+
+
+class ZeroPolicy:
+    """All four excitations 0."""
+
+    def __call__(self, time_step) -> np.ndarray:
+        return np.zeros(4)
+
+
+class RandomPolicy:
+    """Excitations drawn uniformly from [0, 1) at every step, from a seeded RNG."""
+
+    def __init__(self, seed=None):
+        self._rng = np.random.default_rng(seed)
+
+    def __call__(self, time_step) -> np.ndarray:
+        return self._rng.uniform(0.0, 1.0, 4)
+
+
+def make_policy(spec: str, seed=None):
+    """``"zero"``, ``"random"`` or a checkpoint path → a policy ``time_step -> excitations``.
+
+    A path (a checkpoint file or a run directory) must exist, else ``FileNotFoundError``; it is
+    loaded with ``ptl_mj.learn.learner.load_policy``, whose policy carries ``task_name`` and
+    ``task_kwargs``. Raises :class:`ViewerError` if the learner (``ptl_mj.learn.learner``) is missing.
+    """
+    if spec == "zero":
+        return ZeroPolicy()
+    if spec == "random":
+        return RandomPolicy(seed)
+    path = Path(spec)
+    if not path.exists():
+        raise FileNotFoundError(f"policy checkpoint not found: {path} (or use --policy zero|random)")
+    try:
+        from ptl_mj.learn import learner
+    except ModuleNotFoundError as err:
+        if err.name != "ptl_mj.learn.learner":
+            raise
+        raise ViewerError(f"cannot load the policy checkpoint {path}: the learner (ptl_mj.learn.learner) is not "
+                          "available in this installation; use --policy zero or --policy random") from err
+    if not hasattr(learner, "load_policy"):
+        raise ViewerError(f"cannot load the policy checkpoint {path}: ptl_mj.learn.learner has no load_policy()")
+    return learner.load_policy(path)
+
+
+def select_backend() -> None:
+    """Make dm_control render with GLFW on the display; :class:`ViewerError` if it cannot.
+
+    Must run before dm_control is imported (``ptl_mj`` picks OSMesa when DISPLAY is unset).
+    """
+    if not os.environ.get("DISPLAY"):
+        raise ViewerError(NO_DISPLAY)
+    backend = os.environ.get("MUJOCO_GL", "glfw")
+    if backend != "glfw":
+        raise ViewerError(f"the viewer needs MUJOCO_GL=glfw (a window), but MUJOCO_GL={backend!r}; "
+                          "unset it or set it to glfw")
+    if "dm_control._render" in sys.modules and sys.modules["dm_control._render"].BACKEND != "glfw":
+        raise ViewerError("dm_control was imported with the "
+                          f"{sys.modules['dm_control._render'].BACKEND!r} backend before the viewer; "
+                          "the viewer needs glfw (run it as its own process)")
+    try:
+        import glfw
+    except (ImportError, OSError) as err:
+        raise ViewerError(f"the viewer needs GLFW (pip package glfw): {err}") from err
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ok = glfw.init()
+    if not ok:
+        why = "; ".join(str(w.message) for w in caught) or "glfw.init() failed"
+        raise ViewerError(f"cannot open the display {os.environ['DISPLAY']!r} with GLFW ({why}); "
+                          "is an X server running there? Without one: xvfb-run -a python -m ptl_mj.viewer")
+    os.environ["MUJOCO_GL"] = "glfw"
+
+
+def side_view(physics, camera: str = _INITIAL_CAMERA):
+    """A free camera (dm_control's ``MjvCamera``) looking as the model's fixed ``camera`` does,
+    at the arm's plane y = 0."""
+    import mujoco
+    from dm_control.mujoco import wrapper
+
+    physics.forward()
+    cam = physics.model.ptr.camera(camera).id
+    pos = physics.data.cam_xpos[cam].copy()
+    forward = -physics.data.cam_xmat[cam].reshape(3, 3)[:, 2]  # cameras look along their −z
+    if abs(forward[1]) < 1e-6:
+        raise ValueError(f"camera {camera!r} does not look at the arm's plane y = 0")
+    distance = -pos[1] / forward[1]
+    view = wrapper.MjvCamera()
+    view.type = mujoco.mjtCamera.mjCAMERA_FREE
+    view.trackbodyid = view.fixedcamid = -1
+    view.lookat[:] = pos + distance * forward
+    view.distance = distance
+    view.azimuth = math.degrees(math.atan2(forward[1], forward[0]))
+    view.elevation = math.degrees(math.asin(np.clip(forward[2], -1.0, 1.0)))
+    return view
+
+
+def launch(environment_loader, policy, title: str, initial_view=None, paused: bool = False,
+           width: int = 1024, height: int = 768) -> None:
+    """``dm_control.viewer.launch``, but starting with the free camera at ``initial_view`` (an
+    ``MjvCamera``, e.g. :func:`side_view`) and the simulation running unless ``paused``.
+
+    Returns when the window is closed. Both settings reach into dm_control's private viewer
+    attributes; if those are missing the viewer still opens, with dm_control's defaults
+    (paused, the camera zoomed to the whole scene).
+    """
+    from dm_control.viewer import application
+
+    class Application(application.Application):
+        def _perform_deferred_reload(self, params):  # dm_control (re)builds its camera here
+            super()._perform_deferred_reload(params)
+            nonlocal initial_view
+            camera = getattr(getattr(self, "_viewer", None), "camera", None)
+            if initial_view is not None and camera is not None:
+                camera.settings, initial_view = initial_view, None  # once: reloads keep the user's view
+
+    app = Application(title=title, width=width, height=height)
+    pause = getattr(app, "_pause_subject", None)
+    if pause is not None and hasattr(pause, "toggle") and pause.value != paused:
+        pause.toggle()
+    app.launch(environment_loader=environment_loader, policy=policy)
+
+
+def main(argv=None) -> None:
+    """The command line (see the module docstring); exits 1 with a one-line error if it cannot start."""
+    # Choose the backend before dm_control is imported (via ptl_mj.suite); report failures after
+    # parsing, so that --help works everywhere.
+    try:
+        select_backend()
+        backend_error = None
+    except ViewerError as err:
+        backend_error = err
+        os.environ.setdefault("MUJOCO_GL", "disable")  # no window anyway: don't let dm_control retry GLFW
+    from ptl_mj import suite
+
+    tasks = suite.TASKS_BY_DOMAIN[DOMAIN]
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.viewer", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--task", choices=tasks, default=None,
+                        help="the task (default: the checkpoint's task, else reach_stable)")
+    parser.add_argument("--policy", default="zero", metavar="zero|random|PATH",
+                        help="zero excitations, uniform random ones, or a learner checkpoint (default zero)")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="seed of the task's noise and of the random policy (default: the "
+                             "checkpoint's, else 0)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="reach time t_f in s (default: the checkpoint's, else the task's 10 s)")
+    parser.add_argument("--paused", action="store_true", help="start paused (Space runs)")
+    args = parser.parse_args(argv)
+    if backend_error is not None:
+        sys.exit(f"ptl_mj.viz.viewer: error: {backend_error}")
+
+    try:
+        policy = make_policy(args.policy, seed=0 if args.seed is None else args.seed)
+    except (OSError, RuntimeError, ValueError) as err:  # missing or unreadable checkpoint, no learner
+        sys.exit(f"ptl_mj.viz.viewer: error: {err}")
+    task = args.task or getattr(policy, "task_name", None) or "reach_stable"
+    task_kwargs = dict(getattr(policy, "task_kwargs", None) or {})
+    if getattr(policy, "task_name", task) != task:
+        print(f"ptl_mj.viz.viewer: note: the checkpoint was trained on {policy.task_name}, shown on {task}",
+              file=sys.stderr)
+    if args.seed is not None or "random" not in task_kwargs:
+        task_kwargs["random"] = 0 if args.seed is None else args.seed
+    if args.duration is not None:
+        task_kwargs["duration"] = args.duration
+    try:  # build once here so that bad arguments fail before a window opens
+        env = suite.load(DOMAIN, task, task_kwargs=task_kwargs)
+    except (TypeError, ValueError) as err:
+        sys.exit(f"ptl_mj.viz.viewer: error: {err}")
+
+    from dm_control import _render
+
+    print(f"ptl_mj.viz.viewer: {DOMAIN}/{task}, policy {args.policy}, OpenGL backend {_render.BACKEND}, "
+          f"display {os.environ['DISPLAY']}", flush=True)
+    try:
+        # the same environment on every restart: the task's phase schedule carries over
+        launch(lambda: env, policy, title=f"ptl_mj {task} (policy {args.policy})",
+               initial_view=side_view(env.physics), paused=args.paused)
+    except KeyboardInterrupt:
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()
