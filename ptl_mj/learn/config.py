@@ -11,17 +11,12 @@ noise magnitudes come from ``[task]``.
 from __future__ import annotations
 
 import copy
+import inspect
 import math
-import sys
 from pathlib import Path
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-from ptl_mj.suite.evaluation import Evaluation
 from ptl_mj.learn.qnet import QNetConfig
+from ptl_mj import files, suite
 from ptl_mj.suite import ptl_arm
 
 METHODS = {  # method: (phased targets, noises)
@@ -35,16 +30,7 @@ DEFAULTS = {
     "method": "ptl_noise",
     "seed": 0,
     "iterations": 500,
-    "task": {
-        "name": "reach_stable",
-        "duration": ptl_arm.DURATION,  # s; T = duration / 1 ms
-        "goal": list(ptl_arm.GOAL),  # hand (x, z) in m
-        "initial_d": 0,  # 0: T (the end state only)
-        "phase_rule": ptl_arm.PHASE_FACTOR,  # D(d) = floor(factor·d)
-        "sensor_noise": list(ptl_arm.SENSOR_NOISE),  # Poisson rate, scale (rad or rad/s per count)
-        "execution_noise": ptl_arm.EXECUTION_NOISE,  # v in 1/N
-        **{f.name: f.default for f in Evaluation.__dataclass_fields__.values()},  # eq. 20-21, κ
-    },
+    "task": None,  # filled below from the task factories' signature
     "qnet": {f.name: f.default for f in QNetConfig.__dataclass_fields__.values()},
     "state": {
         "angle_scale": 1.0,  # rad per unit input
@@ -53,9 +39,24 @@ DEFAULTS = {
         "target_velocity_scale": 0.0,  # rad/s per unit input; 0: the target velocity is not an input
     },
 }
+TASKS = suite.TASKS_BY_DOMAIN["ptl_arm"]
+_NOT_IN_TASK_TABLE = ("goal_joint_angles", "phased", "random", "environment_kwargs")  # set by the method, seed
+
+
+def _task_defaults() -> dict:
+    """``[task]``'s defaults: the task factories' keyword defaults (their one home), as TOML values
+    (tuples as lists; ``initial_d`` None as 0, which means T)."""
+    out = {"name": TASKS[0]}
+    for key, param in inspect.signature(getattr(ptl_arm, TASKS[0])).parameters.items():
+        if key not in _NOT_IN_TASK_TABLE:
+            value = param.default
+            out[key] = 0 if value is None else list(value) if isinstance(value, tuple) else value
+    return out
+
+
+DEFAULTS["task"] = _task_defaults()
 DEFAULTS["qnet"]["hidden"] = list(DEFAULTS["qnet"]["hidden"])
 del DEFAULTS["qnet"]["inputs"]  # follows from [state]: 8, or 10 with the target velocity
-TASKS = ("reach_stable", "reach_unstable")
 
 
 class ConfigError(ValueError):
@@ -90,17 +91,20 @@ def resolve_path(name_or_path) -> Path:
 
 
 def parse_toml(text: str, source: str) -> dict:
-    """TOML text as a dict; malformed TOML is a :class:`ConfigError` naming ``source``."""
+    """TOML text as a dict (:func:`ptl_mj.files.parse_toml`); malformed TOML is a :class:`ConfigError`."""
     try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{source}: malformed TOML: {err}") from err
+        return files.parse_toml(text, source)
+    except files.InputError as err:
+        raise ConfigError(str(err)) from None
 
 
 def read_toml(name_or_path) -> tuple[Path, dict]:
-    """The file a config name or path resolves to, and its parsed TOML."""
+    """The file a config name or path resolves to, and its parsed TOML (UTF-8; else a :class:`ConfigError`)."""
     path = resolve_path(name_or_path)
-    return path, parse_toml(path.read_text(), str(path))
+    try:
+        return path, files.read_toml(path)
+    except files.InputError as err:
+        raise ConfigError(str(err)) from None
 
 
 def load(name_or_path) -> dict:

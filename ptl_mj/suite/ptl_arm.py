@@ -134,7 +134,7 @@ def check_in_range(theta, joint_range, what) -> None:
 
 def _resolve_goal(physics: Physics, goal, goal_joint_angles) -> np.ndarray:
     if goal_joint_angles is not None:
-        if goal is not None:
+        if goal is not None and goal is not GOAL:
             raise TypeError("give either goal (hand position, m) or goal_joint_angles (rad), not both")
         theta = np.asarray(goal_joint_angles, float)
         if theta.shape != (2,) or not np.isfinite(theta).all():
@@ -147,19 +147,12 @@ def _resolve_goal(physics: Physics, goal, goal_joint_angles) -> np.ndarray:
     return physics.inverse_kinematics(hand)
 
 
-_TASK_DEFAULTS = dict(goal=None, goal_joint_angles=None, duration=DURATION, phased=True, initial_d=None,
-                     phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE,
-                     execution_noise=EXECUTION_NOISE, p=Evaluation.p, m=Evaluation.m,
-                     k=Evaluation.k, e0=Evaluation.e0, kappa=Evaluation.kappa, random=None,
-                     environment_kwargs=None)
+_E = Evaluation()  # the evaluation's defaults (eq. 20-21), their one home is the dataclass
 
 
-def _make(task_name, start, kwargs) -> Environment:
-    unknown = sorted(set(kwargs) - set(_TASK_DEFAULTS))
-    if unknown:
-        raise TypeError(f"{task_name}() got unknown keyword argument(s) {', '.join(map(repr, unknown))}; "
-                        f"valid: {', '.join(_TASK_DEFAULTS)}")
-    kw = {**_TASK_DEFAULTS, **kwargs}
+def _make(start, kw: dict) -> Environment:
+    """Build the environment of a task factory from its keyword arguments ``kw`` (its ``locals()``)."""
+    kw = dict(kw)
     env_kwargs = dict(kw.pop("environment_kwargs") or {})
     for fixed in ("time_limit", "control_timestep", "n_sub_steps"):
         if fixed in env_kwargs:
@@ -180,38 +173,37 @@ def _make(task_name, start, kwargs) -> Environment:
         raise
 
 
-_TASK_DOC = """
+@SUITE.add("paper")
+def reach_stable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=True, initial_d=None,
+                 phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE, execution_noise=EXECUTION_NOISE,
+                 p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa, random=None, environment_kwargs=None):
+    """Reach from hanging at rest, θ = (0, 0) (the paper's main experiment, Fig. 10).
 
-    Keyword arguments (all optional):
-      goal: hand position (x, z) in m, x forward, z up, shoulder at the origin (default
-        (0.45, −0.15)); or goal_joint_angles: (θ1, θ2) in rad. Reached at constant joint velocity.
-      duration: reach time t_f in s (default 10); T = duration / 1 ms steps per episode.
-      phased: phased targets (default True); False keeps d = 1, the precise trajectory.
-      initial_d: the initial forgetting factor d in steps (default T: the end state only).
-      phase_rule: D(d), a factor in (0, 1) for D(d) = ⌊factor·d⌋ (default 0.9) or a callable.
-      sensor_noise: (Poisson rate λ, scale in rad or rad/s per count), default (4, 0.0025); None: off.
-      execution_noise: v in 1/N (SD v·F^T), default 1e-4; None: off.
-      p, m, k, e0: evaluation parameters of eq. 20-21 (defaults 0.0009, 2558 1/rad², 0.0001, 0.03 rad).
-      kappa: velocity weight κ in s of the tracking error (default 0.1).
+    Args:
+      duration: reach time t_f in s; T = duration / 1 ms steps per episode.
+      goal: hand position (x, z) in m, x forward, z up, shoulder at the origin; or
+      goal_joint_angles: (θ1, θ2) in rad instead (then leave ``goal`` unset). Reached at constant
+        joint velocity (the precise trajectory, SPEC §3).
+      phased: phased targets (eq. 13-17); False keeps d = 1, the precise trajectory.
+      initial_d: the initial forgetting factor d in steps; None: T (the end state only).
+      phase_rule: D(d), a factor in (0, 1) for D(d) = ⌊factor·d⌋ (at least d − 1), or a callable.
+      sensor_noise: (Poisson rate λ, scale in rad or rad/s per count) of eq. 28-29, or None (off).
+      execution_noise: v in 1/N of eq. 30 (SD v·F^T), or None (off).
+      p, m, k, e0: the evaluation's parameters (eq. 20-21: p, k dimensionless, m in 1/rad², e0 in rad).
+      kappa: velocity weight κ in s of the tracking error e = (θ_T − θ) + κ(θ̇_T − θ̇).
       random: seed or ``numpy.random.RandomState`` for the noise.
       environment_kwargs: passed to ``dm_control.rl.control.Environment``.
     """
+    return _make(_STABLE_START, locals())
 
 
 @SUITE.add("paper")
-def reach_stable(**kwargs):
-    return _make("reach_stable", _STABLE_START, kwargs)
-
-
-@SUITE.add("paper")
-def reach_unstable(**kwargs):
-    return _make("reach_unstable", _UNSTABLE_START, kwargs)
-
-
-reach_stable.__doc__ = ("Reach from hanging at rest, θ = (0, 0) (the paper's main experiment, Fig. 10)."
-                        + _TASK_DOC)
-reach_unstable.__doc__ = ("Reach from θ = (1.0, 0.2) rad at rest with muscles at minimum activation, "
-                          "where gravity accelerates the arm (paper Fig. 11)." + _TASK_DOC)
+def reach_unstable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=True, initial_d=None,
+                   phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE, execution_noise=EXECUTION_NOISE,
+                   p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa, random=None, environment_kwargs=None):
+    """Reach from θ = (1.0, 0.2) rad at rest with muscles at minimum activation, where gravity
+    accelerates the arm (paper Fig. 11). Keyword arguments as :func:`reach_stable`'s."""
+    return _make(_UNSTABLE_START, locals())
 
 
 def _sensor(value):
@@ -250,9 +242,10 @@ class EpisodeArrays:
 class Reach(base.Task):
     """Point-to-point reach from ``start`` to ``goal`` (rad) with phased targets; see the module doc."""
 
-    def __init__(self, start, goal, duration=DURATION, timestep=TIMESTEP, phased=True, initial_d=None,
-                 phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE,
-                 execution_noise=EXECUTION_NOISE, evaluation=None, random=None):
+    def __init__(self, *, start, goal, duration, timestep, phased, initial_d, phase_rule, sensor_noise,
+                 execution_noise, evaluation, random):
+        """Every argument as :func:`reach_stable`'s (whose signature holds the defaults), with ``start``
+        and ``goal`` in rad, ``timestep`` in s and ``evaluation`` an :class:`Evaluation`."""
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
         steps = duration / timestep
@@ -264,7 +257,7 @@ class Reach(base.Task):
         self.goal = np.asarray(goal, float)
         self.precise = precise_trajectory(self.start, self.goal, self.steps)
         self.schedule = PhaseSchedule(self.precise, initial_d=initial_d, rule=phase_rule, phased=phased)
-        self.evaluation = evaluation or Evaluation()
+        self.evaluation = evaluation
         self.sensor_noise = _sensor(sensor_noise)
         self.execution_noise = _execution(execution_noise)
         self._velocity = (self.goal - self.start) / duration
