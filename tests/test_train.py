@@ -97,9 +97,13 @@ def test_network_outputs_stay_in_bounds_and_config_is_checked():
 
 # -- Algorithm 1's loop
 
-@pytest.mark.parametrize("target_velocity_scale", [0.0, 0.2])
-def test_fast_loop_is_step_for_step_identical_to_env_step(target_velocity_scale):
-    cfg = small(duration=0.1, state={"target_velocity_scale": target_velocity_scale})
+READINGS = {"error_signal": "region", "staircase": "floor", "sensor_count": "raw", "progress_error": "precise"}
+
+
+@pytest.mark.parametrize("target_velocity_scale, readings", [(0.0, {}), (0.2, {}), (0.0, READINGS)])
+def test_fast_loop_is_step_for_step_identical_to_env_step(target_velocity_scale, readings):
+    cfg = small(duration=0.1, state={"target_velocity_scale": target_velocity_scale},
+                task={"initial_d": 50, **readings})
     fast = learner.Learner(cfg)
     slow = learner.Learner(cfg)
     try:

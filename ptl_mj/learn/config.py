@@ -200,15 +200,15 @@ def task_kwargs(cfg: dict, seed: int | None = None) -> dict:
     """Keyword arguments for ``ptl_mj.suite.load("ptl_arm", cfg["task"]["name"], ...)``."""
     phased, noisy = METHODS[cfg["method"]]
     t = cfg["task"]
+    kwargs = {key: (tuple(v) if isinstance(v, list) else v) for key, v in t.items() if key != "name"}
     sensor, execution = t["sensor_noise"], t["execution_noise"]
-    return {
-        "goal": tuple(t["goal"]), "duration": t["duration"], "phased": phased,
-        "initial_d": t["initial_d"] or None, "phase_rule": t["phase_rule"],
+    kwargs.update({
+        "phased": phased, "initial_d": t["initial_d"] or None,
         "sensor_noise": tuple(sensor) if (noisy and sensor is not False) else None,
         "execution_noise": execution if (noisy and execution is not False) else None,
-        "p": t["p"], "m": t["m"], "k": t["k"], "e0": t["e0"], "kappa": t["kappa"],
         "random": cfg["seed"] if seed is None else seed,
-    }
+    })
+    return kwargs
 
 
 def dumps(cfg: dict) -> str:

@@ -67,7 +67,7 @@ def _call(typingctx, fn, m, d):
 @numba.njit(cache=True, nogil=True)
 def _episode(step1, step2, mptr, dptr, qpos, qvel, ctrl, act, length, userdata, warnings,
              dyntype, dynprm, biasprm, actadr, qadr, dadr, muscles,
-             target, target_velocity, sensor, execution, v, eval_params, scales,
+             target, target_velocity, band_low, band_high, sensor, execution, v, eval_params, scales,
              weights, biases, outs, deltas, q_next, gamma, lr, code, u_max, u_min,
              theta, theta_dot, s, u, record, rec_excitation, rec_activation, rec_force):
     """Steps 1..T after the task's reset (step 0); returns (status, step, Σu).
@@ -107,9 +107,9 @@ def _episode(step1, step2, mptr, dptr, qpos, qvel, ctrl, act, length, userdata, 
         theta_dot[k, 1] = qvel[dadr[1]] + qvel[dadr[2]]
         if not (math.isfinite(theta[k, 0]) and math.isfinite(theta[k, 1])):
             return NOT_FINITE, k, total_u
-        # get_reward: eq. 20-21 on the true error
+        # get_reward: eq. 20-21 on the true error, to the band [band_low, band_high] (= θ_T by default)
         for j in range(2):
-            angle_err[j] = target[k, j] - theta[k, j]
+            angle_err[j] = min(max(theta[k, j], band_low[k, j]), band_high[k, j]) - theta[k, j]
             velocity_err[j] = target_velocity[k, j] - theta_dot[k, j]
         evaluate(angle_err, velocity_err, eval_params, reward)
         # the observed state (eq. 28-29) and the learner (eq. 22, 18)
@@ -170,7 +170,7 @@ class CompiledEpisode:
         rec = tuple(np.zeros((steps + 1, 4)) for _ in range(3)) if record else (empty, empty, empty)
         ep = task.episode
         status, step, total = _episode(
-            *self._static, ep.target, ep.target_velocity,
+            *self._static, ep.target, ep.target_velocity, ep.band_low, ep.band_high,
             ep.sensor if ep.sensor is not None else empty,
             ep.execution if ep.execution is not None else empty,
             self._v, self._eval, self._scales, up.weights, up.biases, up.outs, up.deltas, up.q_next,

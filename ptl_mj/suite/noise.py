@@ -1,8 +1,10 @@
 """Biological noise (paper §3.2, eq. 28-30).
 
-Sensor noise (eq. 28-29): s_RN = s_R + N1. The paper adds a raw Poisson count, which biases
-the state by λ; we centre and scale it, N1 = scale·(P − λ) with P ~ Poisson(λ), so its mean is
-0 and its variance scale²·λ, in the state's own units (rad for angles, rad/s for velocities).
+Sensor noise (eq. 28-29): s_RN = s_R + N1. The paper adds a raw Poisson count ("N1 is the
+Poisson noise", eq. 28-29), which biases the state by scale·λ; by default we centre and scale
+it, N1 = scale·(P − λ) with P ~ Poisson(λ), so its mean is 0 and its variance scale²·λ, in the
+state's own units (rad for angles, rad/s for velocities). ``count="raw"`` is the literal reading
+of the equations, N1 = scale·P (an open reading, SPEC §9).
 
 Execution noise (eq. 30): u_N = clip(u + N2, 0, 1) with N2 ~ N(0, (v·F^T)²), F^T the muscle's
 current tendon force in N (v in 1/N): signal-dependent noise, larger in a muscle that pulls harder.
@@ -27,25 +29,32 @@ def _positive(name, value, allow_zero=False):
 
 @dataclasses.dataclass(frozen=True)
 class SensorNoise:
-    """Centred, scaled Poisson noise on the observed joint angles and velocities.
+    """Scaled Poisson noise on the observed joint angles and velocities.
 
-    rate: λ of the Poisson law (counts per sample); scale: state units per count.
+    rate: λ of the Poisson law (counts per sample); scale: state units per count;
+    count: ``"centred"`` (P − λ, mean 0) or ``"raw"`` (P, mean λ, as eq. 28-29 write it).
     """
 
     rate: float = 4.0
     scale: float = 0.0025
+    count: str = "centred"
+
+    COUNTS = ("centred", "raw")
 
     def __post_init__(self):
         _positive("sensor noise rate", self.rate)
         _positive("sensor noise scale", self.scale)
+        if self.count not in self.COUNTS:
+            raise ValueError(f"sensor_count must be one of {', '.join(map(repr, self.COUNTS))}, got {self.count!r}")
 
     @property
     def std(self) -> float:
         return self.scale * math.sqrt(self.rate)
 
     def draw(self, random: np.random.RandomState, shape) -> np.ndarray:
-        """N1 samples of the given shape: scale·(Poisson(λ) − λ)."""
-        return self.scale * (random.poisson(self.rate, size=shape) - self.rate)
+        """N1 samples of the given shape: scale·(Poisson(λ) − λ), or scale·Poisson(λ) when raw."""
+        counts = random.poisson(self.rate, size=shape)
+        return self.scale * (counts - self.rate if self.count == "centred" else counts)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -24,17 +24,27 @@ def precise_trajectory(theta0, theta_goal, steps: int) -> np.ndarray:
     return theta0 + (theta_goal - theta0) * t
 
 
-def target_indices(steps: int, d: int) -> np.ndarray:
-    """Eq. 13's sample index min(T, ⌈t/d⌉·d) for t = 0..T."""
+STAIRCASES = ("ceil", "floor")  # eq. 13's alignment: the held sample leads (ceil) or lags (floor)
+
+
+def target_indices(steps: int, d: int, staircase: str = "ceil") -> np.ndarray:
+    """Eq. 13's sample index for t = 0..T: min(T, ⌈t/d⌉·d) (``"ceil"``, the default: the target
+    leads and d = T shows the end state) or ⌊t/d⌋·d (``"floor"``: the target lags the precise
+    trajectory, holding each sample from its own time on — an open reading of eq. 13, SPEC §9,
+    since the paper's words "the simplified target … remains θ(kd) for d steps" fix no side)."""
     if int(d) != d or not 1 <= d <= steps:
         raise ValueError(f"d must be an integer in [1, T={steps}], got {d!r}")
+    if staircase not in STAIRCASES:
+        raise ValueError(f"staircase must be one of {', '.join(map(repr, STAIRCASES))}, got {staircase!r}")
     t = np.arange(steps + 1)
+    if staircase == "floor":
+        return t // int(d) * int(d)
     return np.minimum(steps, -(-t // int(d)) * int(d))
 
 
-def simplified_target(precise: np.ndarray, d: int) -> np.ndarray:
-    """Eq. 13: θ_T(t) = θ(min(T, ⌈t/d⌉·d)), shape like ``precise``."""
-    return precise[target_indices(len(precise) - 1, d)]
+def simplified_target(precise: np.ndarray, d: int, staircase: str = "ceil") -> np.ndarray:
+    """Eq. 13: θ_T(t) = θ(min(T, ⌈t/d⌉·d)) (or the floor staircase), shape like ``precise``."""
+    return precise[target_indices(len(precise) - 1, d, staircase)]
 
 
 def mean_error(a: np.ndarray, b: np.ndarray) -> float:
@@ -42,9 +52,9 @@ def mean_error(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(a[1:] - b[1:], axis=-1).mean())
 
 
-def allowed_error(precise: np.ndarray, d: int) -> float:
+def allowed_error(precise: np.ndarray, d: int, staircase: str = "ceil") -> float:
     """Eq. 14: ē_T = mean_t ‖θ(t) − θ_T(t)‖, a function of d alone (rad)."""
-    return mean_error(precise, simplified_target(precise, d))
+    return mean_error(precise, simplified_target(precise, d, staircase))
 
 
 def geometric_rule(factor: float) -> Callable[[int], int]:
@@ -67,22 +77,23 @@ class PhaseSchedule:
     """
 
     def __init__(self, precise: np.ndarray, initial_d: int | None = None,
-                 rule: float | Callable[[int], int] = 0.9, phased: bool = True):
+                 rule: float | Callable[[int], int] = 0.9, phased: bool = True, staircase: str = "ceil"):
         self.precise = np.asarray(precise, float)
+        self.staircase = staircase
         self.steps = len(self.precise) - 1
         self.phased = bool(phased)
         self.rule = geometric_rule(rule) if isinstance(rule, (int, float)) else rule
         if not callable(self.rule):
             raise TypeError(f"the phase rule D(d) must be a number in (0, 1) or a callable, got {rule!r}")
         d = (self.steps if initial_d is None else initial_d) if self.phased else 1
-        target_indices(self.steps, d)  # validates d
+        target_indices(self.steps, d, staircase)  # validates d and the staircase
         self.d = int(d)
         self._cache: dict[int, np.ndarray] = {}
 
     def indices(self) -> np.ndarray:
         """Eq. 13's sample index for t = 0..T at the current d (cached per d; do not modify)."""
         if self.d not in self._cache:
-            self._cache = {self.d: target_indices(self.steps, self.d)}
+            self._cache = {self.d: target_indices(self.steps, self.d, self.staircase)}
         return self._cache[self.d]
 
     def target(self) -> np.ndarray:

@@ -44,7 +44,7 @@ from dm_env import specs
 from ptl_mj.physics import arm, names
 from ptl_mj.suite.evaluation import Evaluation
 from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
-from ptl_mj.suite.phased import PhaseSchedule, mean_error, precise_trajectory
+from ptl_mj.suite.phased import STAIRCASES, PhaseSchedule, mean_error, precise_trajectory
 
 SUITE = containers.TaggedTasks()
 
@@ -56,6 +56,12 @@ _UNSTABLE_START = (1.0, 0.2)  # rad: shoulder raised; gravity accelerates the ar
 SENSOR_NOISE = (4.0, 0.0025)  # Poisson rate λ, scale (rad or rad/s per count): SD 0.005
 EXECUTION_NOISE = 1e-4  # v in 1/N: SD 0.03 at 300 N
 PHASE_FACTOR = 0.9  # D(d) = ⌊0.9·d⌋ (at least d − 1)
+READINGS = {  # task keyword: its allowed values, the literal reading (the default) first (SPEC §9)
+    "staircase": STAIRCASES,  # eq. 13: hold θ(⌈t/d⌉·d) (leads) or θ(⌊t/d⌋·d) (lags)
+    "progress_error": ("target", "precise"),  # eq. 15-16: ē_R against θ_T or against θ
+    "error_signal": ("target", "region"),  # the learner's error: θ_T − θ_R, or the distance to the band [θ, θ_T]
+    "sensor_count": SensorNoise.COUNTS,  # eq. 28-29: centred or raw Poisson count
+}
 
 
 _OBSERVATION_SIZES = (("joint_angles", 2), ("joint_velocities", 2), ("target", 2), ("target_velocity", 2),
@@ -176,7 +182,8 @@ def _make(start, kw: dict) -> Environment:
 @SUITE.add("paper")
 def reach_stable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=True, initial_d=None,
                  phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE, execution_noise=EXECUTION_NOISE,
-                 p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa, random=None, environment_kwargs=None):
+                 p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa, staircase="ceil", progress_error="target",
+                 error_signal="target", sensor_count="centred", random=None, environment_kwargs=None):
     """Reach from hanging at rest, θ = (0, 0) (the paper's main experiment, Fig. 10).
 
     Args:
@@ -191,6 +198,8 @@ def reach_stable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=Tr
       execution_noise: v in 1/N of eq. 30 (SD v·F^T), or None (off).
       p, m, k, e0: the evaluation's parameters (eq. 20-21: p, k dimensionless, m in 1/rad², e0 in rad).
       kappa: velocity weight κ in s of the tracking error e = (θ_T − θ) + κ(θ̇_T − θ̇).
+      staircase, progress_error, error_signal, sensor_count: the paper's open readings (SPEC §9),
+        each with the literal reading as default; see :data:`READINGS` and :class:`Reach`.
       random: seed or ``numpy.random.RandomState`` for the noise.
       environment_kwargs: passed to ``dm_control.rl.control.Environment``.
     """
@@ -200,20 +209,21 @@ def reach_stable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=Tr
 @SUITE.add("paper")
 def reach_unstable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=True, initial_d=None,
                    phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE, execution_noise=EXECUTION_NOISE,
-                   p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa, random=None, environment_kwargs=None):
+                   p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa, staircase="ceil", progress_error="target",
+                   error_signal="target", sensor_count="centred", random=None, environment_kwargs=None):
     """Reach from θ = (1.0, 0.2) rad at rest with muscles at minimum activation, where gravity
     accelerates the arm (paper Fig. 11). Keyword arguments as :func:`reach_stable`'s."""
     return _make(_UNSTABLE_START, locals())
 
 
-def _sensor(value):
+def _sensor(value, count="centred"):
     if value is None or isinstance(value, SensorNoise):
         return value
     try:
         rate, scale = value
     except (TypeError, ValueError):
         raise ValueError(f"sensor_noise must be (rate, scale) or None, got {value!r}") from None
-    return SensorNoise(rate=rate, scale=scale)
+    return SensorNoise(rate=rate, scale=scale, count=count)
 
 
 def _execution(value):
@@ -235,6 +245,8 @@ class EpisodeArrays:
     target_velocity: np.ndarray  # (T+1, 2) rad/s: the precise velocity at the target's sample, 0 at the end
     theta: np.ndarray  # (T+1, 2) rad: true joint angles θ_R (filled as the episode runs)
     theta_dot: np.ndarray  # (T+1, 2) rad/s: true joint velocities
+    band_low: np.ndarray  # (T+1, 2) rad: the learner's error is clip(θ_R, band_low, band_high) − θ_R;
+    band_high: np.ndarray  # both are ``target`` itself by default, the band between θ and θ_T for "region"
     sensor: np.ndarray | None  # (T+1, 4): sensor noise on (θ, θ̇) (eq. 28-29), None when off
     execution: np.ndarray | None  # (T, 4): the unit normal draws of execution noise (eq. 30), None when off
 
@@ -243,9 +255,34 @@ class Reach(base.Task):
     """Point-to-point reach from ``start`` to ``goal`` (rad) with phased targets; see the module doc."""
 
     def __init__(self, *, start, goal, duration, timestep, phased, initial_d, phase_rule, sensor_noise,
-                 execution_noise, evaluation, random):
+                 execution_noise, evaluation, staircase, progress_error, error_signal, sensor_count, random):
         """Every argument as :func:`reach_stable`'s (whose signature holds the defaults), with ``start``
-        and ``goal`` in rad, ``timestep`` in s and ``evaluation`` an :class:`Evaluation`."""
+        and ``goal`` in rad, ``timestep`` in s and ``evaluation`` an :class:`Evaluation`.
+
+        The open readings (SPEC §9), the literal one the default:
+
+        - ``staircase``: eq. 13's held sample, ``"ceil"`` θ(⌈t/d⌉·d) or ``"floor"`` θ(⌊t/d⌋·d)
+          (:func:`ptl_mj.suite.phased.target_indices`).
+        - ``progress_error``: ē_R of the progress test (eq. 15-16) against the phased target
+          (``"target"``) or against the precise trajectory (``"precise"``: "when the motion accuracy
+          achieves the average allowed error range", §3.1.1).
+        - ``error_signal``: the error the reward evaluates (Algorithm 1 line 10): θ_T − θ_R
+          (``"target"``), or ``"region"``: zero while θ_R lies between θ(t) and θ_T(t), else the signed
+          distance to that band ("ē_T can be considered as the width of the equivalent error region";
+          "when target motion is considered as a region, fluctuations are tolerated", §3.1.1, §3.2.1).
+          Per joint, e = clip(θ_R, min(θ, θ_T), max(θ, θ_T)) − θ_R; the velocity term κ(θ̇_T − θ̇_R) is
+          kept. Needs phased targets (with d = 1 the band is the line θ_T = θ).
+        - ``sensor_count``: ``"centred"`` or ``"raw"`` Poisson count (:class:`ptl_mj.suite.noise.SensorNoise`).
+        """
+        for key, value in (("staircase", staircase), ("progress_error", progress_error),
+                           ("error_signal", error_signal), ("sensor_count", sensor_count)):
+            if value not in READINGS[key]:
+                raise ValueError(f"{key} must be one of {', '.join(map(repr, READINGS[key]))}, got {value!r}")
+        if error_signal == "region" and not phased:
+            raise ValueError("error_signal='region' needs phased targets (phased=True): with d = 1 the "
+                             "region between θ and θ_T is empty")
+        self.readings = {"staircase": staircase, "progress_error": progress_error,
+                         "error_signal": error_signal, "sensor_count": sensor_count}
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
         steps = duration / timestep
@@ -256,9 +293,10 @@ class Reach(base.Task):
         self.start = np.asarray(start, float)
         self.goal = np.asarray(goal, float)
         self.precise = precise_trajectory(self.start, self.goal, self.steps)
-        self.schedule = PhaseSchedule(self.precise, initial_d=initial_d, rule=phase_rule, phased=phased)
+        self.schedule = PhaseSchedule(self.precise, initial_d=initial_d, rule=phase_rule, phased=phased,
+                                      staircase=staircase)
         self.evaluation = evaluation
-        self.sensor_noise = _sensor(sensor_noise)
+        self.sensor_noise = _sensor(sensor_noise, sensor_count)
         self.execution_noise = _execution(execution_noise)
         self._velocity = (self.goal - self.start) / duration
         self._metrics = None
@@ -309,8 +347,12 @@ class Reach(base.Task):
                         if self.sensor_noise else None)
         self._execution = (self.execution_noise.draw(self.random, (self.steps, 4))
                            if self.execution_noise else None)
+        if self.readings["error_signal"] == "region":
+            low, high = np.minimum(self.precise, self._target), np.maximum(self.precise, self._target)
+        else:
+            low = high = self._target
         self._episode = EpisodeArrays(self._target, self._target_velocity, self._theta, self._theta_dot,
-                                      self._sensor, self._execution)
+                                      low, high, self._sensor, self._execution)
         self._record(physics)
 
     def before_step(self, action, physics):
@@ -385,7 +427,8 @@ class Reach(base.Task):
 
     def get_reward(self, physics):
         t = self._t
-        return self.evaluation.rewards(self._target[t] - self._theta[t],
+        ep, theta = self._episode, self._theta[t]
+        return self.evaluation.rewards(np.minimum(np.maximum(theta, ep.band_low[t]), ep.band_high[t]) - theta,
                                        self._target_velocity[t] - self._theta_dot[t])
 
     def get_termination(self, physics):
@@ -402,7 +445,8 @@ class Reach(base.Task):
     def _finish_episode(self, physics):
         d = self.d
         allowed = self.schedule.allowed_error()
-        actual = mean_error(self._target, self._theta)
+        reference = self.precise if self.readings["progress_error"] == "precise" else self._target
+        actual = mean_error(reference, self._theta)
         hand_precise, hand_actual = physics.hand_at(self.precise), physics.hand_at(self._theta)
         hand_error = np.linalg.norm(hand_precise - hand_actual, axis=-1)
         next_d = self.schedule.update(actual)
