@@ -1,12 +1,14 @@
-"""ptl-mj: phased target learning (Zhou et al. 2019) for a Thelen-muscle arm in MuJoCo."""
+"""ptl-mj: phased target learning (Zhou et al. 2019) for a Thelen-muscle arm in MuJoCo.
 
-import os as _os
+Importing ptl_mj has one side effect, and no module below it has any: it picks MuJoCo's OpenGL
+backend (:func:`ptl_mj.viz.gl.choose_backend`), which must happen before anything imports
+mujoco or dm_control. Without a display that is OSMesa, for off-screen rendering; an explicit
+``MUJOCO_GL`` always wins.
+"""
 
-# Off-screen rendering by default on machines without a display; must precede any
-# mujoco/dm_control import. An explicit MUJOCO_GL choice always wins.
-if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
-    _os.environ["MUJOCO_GL"] = "osmesa"
-if _os.environ.get("MUJOCO_GL") in ("osmesa", "egl"):
-    _os.environ.setdefault("PYOPENGL_PLATFORM", _os.environ["MUJOCO_GL"])
+from ptl_mj.viz import gl as _gl
+
+_gl.choose_backend()
+del _gl
 
 __version__ = "0.1.0"

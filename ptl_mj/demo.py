@@ -1,15 +1,19 @@
 """A short simulation of the muscle arm: ``python -m ptl_mj.demo [--duration S] [--excitation U U U U]``.
 
 Starts hanging at rest, applies constant excitations (default: flex shoulder and elbow) and
-prints joint angles, hand position and the four tendon forces. ``--figure PATH`` instead
-renders the arm off screen at rest and flexed (the README's picture).
+prints joint angles, hand position and the four tendon forces (:class:`ptl_mj.physics.arm.Physics`).
+``--figure PATH`` instead renders the arm off screen at rest and flexed (the README's picture),
+written atomically (:func:`ptl_mj.files.atomic_output`); without a working OpenGL backend it
+says what to install (:func:`ptl_mj.viz.gl.require_gl`).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 
-from ptl_mj.physics.arm import MUSCLES, load_physics
+from ptl_mj.physics.arm import load_physics
+from ptl_mj.physics.names import MUSCLES
 
 
 def main(argv=None) -> None:
@@ -20,7 +24,12 @@ def main(argv=None) -> None:
     parser.add_argument("--figure", metavar="PATH", help="render the arm to a PNG and exit")
     args = parser.parse_args(argv)
     if args.figure:
-        return render_figure(args.figure)
+        try:
+            return render_figure(args.figure)
+        except OSError as err:  # an unwritable PATH (ptl_mj.files.OutputError)
+            parser.error(str(err))
+        except RuntimeError as err:  # no OpenGL (ptl_mj.viz.gl.GLUnavailable)
+            sys.exit(f"python -m ptl_mj.demo: error: {err}")
     if not args.duration > 0:
         parser.error("--duration must be > 0")
     physics = load_physics()
@@ -44,16 +53,23 @@ def main(argv=None) -> None:
 
 
 def render_figure(path: str) -> None:
-    import mediapy
+    """The arm at rest and flexed, side by side, as an image at ``path`` (PNG, or as its suffix says)."""
     import numpy as np
 
-    physics = load_physics()
-    frames = []
-    for pose in ((0.0, 0.0), (0.8, 1.2)):
-        physics.set_joint_angles(pose)
-        frames.append(physics.render(height=480, width=480, camera_id="side"))
-    mediapy.write_image(path, np.concatenate(frames, axis=1))
-    physics.free()
+    from ptl_mj.files import atomic_output
+    from ptl_mj.viz import gl, video
+
+    with atomic_output(path) as tmp:
+        gl.require_gl()
+        physics = load_physics()
+        try:
+            frames = []
+            for pose in ((0.0, 0.0), (0.8, 1.2)):
+                physics.set_joint_angles(pose)
+                frames.append(physics.render(height=480, width=480, camera_id="side"))
+        finally:
+            physics.free()
+        video.write_image(tmp, np.concatenate(frames, axis=1))
     print(f"wrote {path}")
 
 

@@ -18,14 +18,17 @@ def hms(seconds: float) -> str:
 
 
 class Progress:
-    """``Progress(total, what="iteration", rate_unit="steps", per_item=T)``; ``update(done, detail)``."""
+    """``Progress(total, what="iteration", rate_unit="steps", per_item=T)``; ``update(done, detail)``.
+
+    ``count_unit``, if given, follows the count (``300/300 steps``)."""
 
     WIDTH = 24
 
     def __init__(self, total: int, what: str = "step", rate_unit: str | None = None, per_item: float = 1.0,
                  stream=None, enabled: bool = True, interval: float = 0.2, log_interval: float = 5.0,
-                 start: int = 0):
+                 start: int = 0, count_unit: str = ""):
         self.total, self.what, self.per_item = total, what, per_item
+        self.count_unit = f" {count_unit}" if count_unit else ""
         self.rate_unit = rate_unit or f"{what}s"
         self.stream = stream or sys.stderr
         self.enabled = enabled
@@ -49,7 +52,7 @@ class Progress:
         rate = (done - self.done0) * self.per_item / elapsed
         left = (self.total - done) * self.per_item / rate if rate > 0 else float("nan")
         filled = int(self.WIDTH * done / max(self.total, 1))
-        line = (f"[{'#' * filled}{'.' * (self.WIDTH - filled)}] {done}/{self.total}"
+        line = (f"[{'#' * filled}{'.' * (self.WIDTH - filled)}] {done}/{self.total}{self.count_unit}"
                 f"{'  ' + detail if detail else ''}  {rate:,.0f} {self.rate_unit}/s"
                 f"  left {hms(left) if left == left else '?'}")
         self.stream.write(f"\r{line} " if self.tty else line + "\n")

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from ptl_mj.control import cmc
-from ptl_mj.physics.muscle import dlce_norm
+from ptl_mj.physics.muscle import dlce_norm, force_velocity
 from ptl_mj.rundir import load_trajectory
 from ptl_mj.suite.rollout import record_episode
 
@@ -90,14 +90,14 @@ def test_infeasible_goal_reports_saturation_not_nan():
 # -- the muscle model and the optimiser
 
 def test_force_velocity_inverts_thelen():
-    """f_v(v) fed to Thelen's inverse force-velocity (muscle.dlce_norm) gives v back, on every branch."""
+    """f_v(v) (muscle.force_velocity, CMC's force model) fed to Thelen's inverse force-velocity
+    (muscle.dlce_norm) gives v back, on every branch."""
     af, flen, threshold = 0.25, 1.4, 0.95
     for a in (0.01, 0.3, 1.0):
-        c = 0.25 + 0.75 * a
         for v in np.linspace(-2.0, 2.0, 41):
-            f_v = float(cmc.force_velocity(v, c, af, flen, threshold))
+            f_v = float(force_velocity(a, v, af, flen, threshold))
             assert dlce_norm(a, 0.8, a * 0.8 * f_v, af, flen, threshold) == pytest.approx(v, abs=1e-12)
-    assert float(cmc.force_velocity(0.0, 1.0, af, flen, threshold)) == 1.0
+    assert float(force_velocity(1.0, 0.0, af, flen, threshold)) == 1.0
 
 
 def test_force_model_matches_tendon_force_in_equilibrium(physics):

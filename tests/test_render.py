@@ -1,5 +1,7 @@
-"""Off-screen videos (ptl_mj.viz.render): decoded frame counts and sizes, moving frames, tendon colour
-from activation, clean exits, a missing OSMesa, unwritable outputs, presets, sources, comparison."""
+"""Off-screen videos (ptl_mj.viz.render, its command line ptl_mj.viz.render_cli, its sources
+ptl_mj.viz.sources): decoded frame counts and sizes, moving frames, tendon colour from activation,
+clean exits, the OpenGL backend picked on import and a missing OSMesa, unwritable outputs, presets,
+sources, comparison."""
 
 import json
 import os
@@ -13,8 +15,7 @@ import numpy as np
 import pytest
 
 from ptl_mj import suite
-from ptl_mj.viz import render
-from ptl_mj.viz import presets
+from ptl_mj.viz import presets, render, sources
 from ptl_mj import files
 from ptl_mj.rundir import save_trajectory
 from ptl_mj.suite.rollout import record_episode
@@ -115,8 +116,8 @@ def test_osmesa_missing_names_the_debian_package(trajectories, tiny_preset, tmp_
         "        raise OSError(f'{name}: cannot open shared object file: No such file or directory')\n"
         "    _init(self, name, *args, **kwargs)\n"
         "ctypes.CDLL.__init__ = _no_osmesa\n"
-        "sys.argv[0] = 'ptl_mj.viz.render'\n"
-        "runpy.run_module('ptl_mj.viz.render', run_name='__main__', alter_sys=True)\n")
+        "sys.argv[0] = 'ptl_mj.render'\n"
+        "runpy.run_module('ptl_mj.render', run_name='__main__', alter_sys=True)\n")
     out = tmp_path / "motion.mp4"
     done = _cli(trajectories["flex"][0], "--out", out, "--preset", tiny_preset, code=code,
                 env={"MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"})
@@ -124,6 +125,22 @@ def test_osmesa_missing_names_the_debian_package(trajectories, tiny_preset, tmp_
     assert "libosmesa6" in done.stderr and "OSMesa" in done.stderr
     assert _clean(done.stderr), done.stderr
     assert not out.exists() and _leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("env, chosen", [({}, "osmesa"), ({"DISPLAY": ":99"}, "None"),
+                                         ({"MUJOCO_GL": "egl"}, "egl")])
+def test_backend_is_picked_once_on_import(env, chosen):
+    """import ptl_mj picks OSMesa without a display and keeps a chosen backend; importing the
+    renderer and its command line picks nothing more and loads no MuJoCo."""
+    code = ("import os, sys, ptl_mj\n"
+            "first = os.environ.get('MUJOCO_GL')\n"
+            "import ptl_mj.render, ptl_mj.viz.render, ptl_mj.viz.render_cli\n"
+            "print(first, os.environ.get('MUJOCO_GL'), 'mujoco' in sys.modules)\n")
+    clean = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                          env={**clean, **env})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == [chosen, chosen, "False"]
 
 
 # -- unwritable outputs
@@ -139,7 +156,7 @@ def test_output_under_a_file_is_a_clear_error(trajectories, tmp_path):
 @pytest.mark.parametrize("name, why", [("motion.avi", "must end in .mp4 or .gif"), ("folder.mp4", "is a directory")])
 def test_output_must_be_a_video_file(trajectories, tmp_path, name, why):
     (tmp_path / "folder.mp4").mkdir()
-    with pytest.raises(render.OutputError, match=f"cannot write .*{why}"):
+    with pytest.raises(files.OutputError, match=f"cannot write .*{why}"):
         render.render([trajectories["flex"][0]], tmp_path / name)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["folder.mp4"]
 
@@ -150,7 +167,7 @@ def test_read_only_directory_is_a_clear_error(trajectories, tmp_path):
     locked.mkdir()
     locked.chmod(0o500)
     try:
-        with pytest.raises(render.OutputError, match="cannot write.*Permission denied"):
+        with pytest.raises(files.OutputError, match="cannot write.*Permission denied"):
             render.render([trajectories["flex"][0]], locked / "motion.mp4")
         assert list(locked.iterdir()) == []
     finally:
@@ -166,7 +183,7 @@ def test_unwritable_output_fails_before_rendering(trajectories, tmp_path, monkey
 
     monkeypatch.setattr(files.tempfile, "mkstemp", refuse)
     monkeypatch.setattr(render.gl, "require_gl", must_not_render)
-    with pytest.raises(render.OutputError, match="cannot write .*motion.mp4: Permission denied"):
+    with pytest.raises(files.OutputError, match="cannot write .*motion.mp4: Permission denied"):
         render.render([trajectories["flex"][0]], tmp_path / "motion.mp4")
 
 
@@ -270,12 +287,12 @@ def test_run_directory_is_its_trajectory_labelled_by_name(trajectories, tmp_path
     run = tmp_path / "ptl_noise"
     run.mkdir()
     (run / "trajectory.npz").write_bytes(path.read_bytes())
-    loaded, label = render.load_source(run)
+    loaded, label = sources.load_source(run)
     assert label == "ptl_noise" and np.array_equal(loaded["theta"], traj["theta"])
     (tmp_path / "unfinished").mkdir()
     (tmp_path / "unfinished" / "checkpoint.pt").write_bytes(b"")
     with pytest.raises(FileNotFoundError, match="no trajectory.npz.*checkpoint.pt"):
-        render.load_source(tmp_path / "unfinished")
+        sources.load_source(tmp_path / "unfinished")
 
 
 def test_checkpoint_is_rolled_out_with_the_learners_policy(tmp_path, monkeypatch):
@@ -292,22 +309,22 @@ def test_checkpoint_is_rolled_out_with_the_learners_policy(tmp_path, monkeypatch
     fake = types.ModuleType("ptl_mj.learn.learner")
     fake.load_policy = lambda path: seen.append(Path(path)) or FakePolicy()
     monkeypatch.setitem(sys.modules, "ptl_mj.learn.learner", fake)
-    traj, label = render.load_source(checkpoint)
+    traj, label = sources.load_source(checkpoint)
     assert seen == [checkpoint] and label == "my_run"
     assert traj["task"] == "reach_stable" and len(traj["t"]) == 51
     assert traj["excitation"][-1][0] > 0.4  # the policy drove the episode
 
     monkeypatch.setitem(sys.modules, "ptl_mj.learn.learner", None)  # as if the learner were not installed
     with pytest.raises(RuntimeError, match="ptl_mj.learn.learner"):
-        render.load_source(checkpoint)
+        sources.load_source(checkpoint)
 
 
 def test_bad_sources_are_clear_errors(tmp_path):
     with pytest.raises(FileNotFoundError, match="source not found"):
-        render.load_source(tmp_path / "missing.npz")
+        sources.load_source(tmp_path / "missing.npz")
     (tmp_path / "notes.txt").write_text("x")
     with pytest.raises(ValueError, match="run directory, a trajectory .npz or a checkpoint .pt"):
-        render.load_source(tmp_path / "notes.txt")
+        sources.load_source(tmp_path / "notes.txt")
     done = _cli("--out", tmp_path / "x.mp4")
     assert done.returncode == 2 and "give a SOURCE" in done.stderr
 

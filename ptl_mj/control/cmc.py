@@ -26,9 +26,11 @@ through ``env.step(excitation)`` and never writes to the simulation's ``MjData``
 
 ``python -m ptl_mj.cmc --task reach_stable [--json] [--noise] [--out DIR]`` runs one episode on
 the precise trajectory (``phased=False``, d = 1) and prints ``task.episode_metrics()`` and the
-saturation counts. ``--out DIR`` writes ``trajectory.npz`` (:mod:`ptl_mj.suite.rollout`, for
-``python -m ptl_mj.render DIR``), ``metrics.json`` (the metrics dict) and ``cmc.json`` (task,
-gains, saturation counts, wall time); existing files are kept unless ``--force``.
+saturation counts, with :class:`ptl_mj.progress.Progress` on stderr. ``--out DIR`` writes
+``trajectory.npz`` (:func:`ptl_mj.rundir.save_trajectory`, for ``python -m ptl_mj.render DIR``),
+``metrics.json`` (the metrics dict) and ``cmc.json`` (task, gains, saturation counts, wall time),
+each atomically (:mod:`ptl_mj.files`); existing files are kept unless ``--force``.
+``python -m ptl_mj.cmc`` is the entry to :func:`main`.
 """
 
 from __future__ import annotations
@@ -46,9 +48,10 @@ import numpy as np
 from scipy import optimize
 
 from ptl_mj import suite
-from ptl_mj.physics import names
+from ptl_mj.files import write_json
+from ptl_mj.physics import muscle, names
 from ptl_mj.physics.names import MUSCLES
-from ptl_mj.physics.muscle import BIASPRM_FIELDS, DYNPRM_FIELDS
+from ptl_mj.progress import Progress
 from ptl_mj.rundir import save_trajectory
 from ptl_mj.suite.rollout import record_episode
 
@@ -93,40 +96,23 @@ class Gains:
 
 # --------------------------------------------------------------------------- the muscle as a function of a
 def muscle_params(model) -> dict[str, np.ndarray]:
-    """Each Thelen parameter (names of :data:`ptl_mj.physics.muscle.DYNPRM_FIELDS` and ``BIASPRM_FIELDS``)
-    as a (4,) array in :data:`ptl_mj.physics.arm.MUSCLES` order; ``"ids"`` holds the actuator ids."""
+    """Each Thelen parameter (the fields of :class:`ptl_mj.physics.muscle.MuscleParams`, read with
+    :meth:`~ptl_mj.physics.muscle.MuscleParams.unpack`) as a (4,) array in
+    :data:`ptl_mj.physics.names.MUSCLES` order; ``"ids"`` holds the actuator ids."""
     m = getattr(model, "ptr", model)
     ids = np.array([m.actuator(name).id for name in MUSCLES])
-    out = {f: m.actuator_dynprm[ids, k].copy() for k, f in enumerate(DYNPRM_FIELDS)}
-    out.update({f: m.actuator_biasprm[ids, k].copy() for k, f in enumerate(BIASPRM_FIELDS)})
+    rows = [muscle.MuscleParams.unpack(m.actuator_dynprm[i], m.actuator_biasprm[i]) for i in ids]
+    out = {f.name: np.array([getattr(row, f.name) for row in rows]) for f in dataclasses.fields(muscle.MuscleParams)}
     out["ids"] = ids
     return out
-
-
-def force_velocity(v, c, af, flen, threshold):
-    """Thelen's force-velocity multiplier f_v (paper eq. 5): the inverse of ``muscle.dlce_norm``.
-
-    ``v``: fiber velocity in vmax·lopt/s (negative shortening); ``c = 0.25 + 0.75·ā``; the fiber's
-    active force is ā·f_l·f_v. Like OpenSim the curve is continued linearly (C¹) outside
-    f_v ∈ (0, threshold·Flen): below v = −c and above the lengthening threshold.
-    """
-    v, c = np.asarray(v, float), np.asarray(c, float)
-    k = (2.0 + 2.0 / af) / (flen - 1.0)
-    b_top = k * flen * (1.0 - threshold)  # Thelen's b/(ā·f_l) at f_v = threshold·Flen
-    v_top = c * (threshold * flen - 1.0) / b_top
-    shortening = (c + v) / (c - np.minimum(v, 0.0) / af)  # −c ≤ v ≤ 0
-    below = (v + c) / (c * (1.0 + 1.0 / af))  # v < −c
-    lengthening = (c + v * k * flen) / (c + np.maximum(v, 0.0) * k)  # 0 < v ≤ v_top
-    above = threshold * flen + (v - v_top) * b_top**2 / (c * b_top + c * (threshold * flen - 1.0) * k)
-    return np.where(v < -c, below, np.where(v <= 0, shortening, np.where(v <= v_top, lengthening, above)))
 
 
 def muscle_force_model(p: dict, activation, fiber_length, mtu_velocity):
     """Tendon force as a function of activation at the current fiber state: F_i(a) = a·G_i + P_i (N).
 
-    G_i = F0·f_l(l̃)·f_v(ṽ)·cos φ and P_i = F0·f_pe(l̃)·cos φ (paper eq. 2-5: fiber force along
-    the tendon, which balances the tendon force), with l̃ and φ of the current fiber length
-    (constant-width pennation, eq. 2). The fiber velocity is the rigid-tendon one,
+    G_i = F0·f_l(l̃)·f_v(ṽ)·cos φ and P_i = F0·f_pe(l̃)·cos φ (paper eq. 2-5, the curves of
+    :mod:`ptl_mj.physics.muscle`: fiber force along the tendon, which balances the tendon force),
+    with l̃ and φ of the current fiber length. The fiber velocity is the rigid-tendon one,
     l̇ce = l̇MT·cos φ: the velocity the fiber has once its force settles (the instantaneous l̇ce
     also carries the transient of the last excitation change, and tracked worse). f_v's
     activation-dependent shape c = 0.25 + 0.75·ā is frozen at the current ā, so F is linear
@@ -134,21 +120,22 @@ def muscle_force_model(p: dict, activation, fiber_length, mtu_velocity):
     is the fiber's own reaction (a stronger pull stretches the tendon and shortens the fiber,
     moving f_l), which the feedback absorbs. Returns (G, P), each (4,) in N.
     """
-    lopt, f0 = p["optimal_fiber_length"], p["max_isometric_force"]
-    height = lopt * np.sin(p["pennation_angle"])
-    sin_max = np.sin(p["max_pennation_angle"])
-    lce = np.maximum(fiber_length, height / sin_max)
-    pennated = p["pennation_angle"] > 2.2e-16
-    cos_phi = np.where(pennated, np.sqrt(1.0 - np.minimum(height / lce, sin_max) ** 2), 1.0)
-    ln = lce / lopt
-    f_l = np.exp(-((ln - 1.0) ** 2) / p["active_shape"])
-    f_pe = np.where(ln > 1.0, np.expm1(p["passive_shape"] * (ln - 1.0) / p["muscle_strain_at_max_force"])
-                    / np.expm1(p["passive_shape"]), 0.0)
-    a_bar = np.clip(activation, p["minimum_activation"], 1.0)
-    v = np.asarray(mtu_velocity, float) * cos_phi / (p["max_contraction_velocity"] * lopt)
-    f_v = force_velocity(v, 0.25 + 0.75 * a_bar, p["force_velocity_shape"], p["max_lengthening_force"],
-                         p["fv_linear_threshold"])
-    return f0 * f_l * f_v * cos_phi, f0 * f_pe * cos_phi
+    activation, fiber_length = np.asarray(activation, float), np.asarray(fiber_length, float)
+    mtu_velocity = np.asarray(mtu_velocity, float)
+    gain, passive = np.empty(len(fiber_length)), np.empty(len(fiber_length))
+    for i in range(len(fiber_length)):
+        lopt, f0 = p["optimal_fiber_length"][i], p["max_isometric_force"][i]
+        lce, cos_phi, _ = muscle.pennation(lopt, p["pennation_angle"][i], p["max_pennation_angle"][i],
+                                           fiber_length[i])
+        ln = lce / lopt
+        a_bar = min(max(activation[i], p["minimum_activation"][i]), 1.0)
+        v = mtu_velocity[i] * cos_phi / (p["max_contraction_velocity"][i] * lopt)
+        f_v = muscle.force_velocity(a_bar, v, p["force_velocity_shape"][i], p["max_lengthening_force"][i],
+                                    p["fv_linear_threshold"][i])
+        gain[i] = f0 * muscle.active_force_length(ln, p["active_shape"][i]) * f_v * cos_phi
+        passive[i] = f0 * muscle.passive_force_length(ln, p["passive_shape"][i],
+                                                      p["muscle_strain_at_max_force"][i]) * cos_phi
+    return gain, passive
 
 
 # --------------------------------------------------------------------------- static optimisation
@@ -199,11 +186,12 @@ def static_optimization(torque_matrix, torque, lower, upper, start=None) -> Allo
 
 def excitation_for(p: dict, activation, target, horizon):
     """Paper eq. 1 solved for u: ȧ = (u − ā)/τ = (target − ā)/horizon, so u = ā + τ·(target − ā)/horizon
-    with τ = τ_act·(0.5 + 1.5ā) when rising (u > ā), τ_deact/(0.5 + 1.5ā) when falling.
+    with τ = :func:`ptl_mj.physics.muscle.activation_time_constant` (rising when target > ā, so u > ā).
     Returns the excitation before clipping to [0, 1]."""
     a_bar = np.clip(activation, p["minimum_activation"], 1.0)
-    tau = np.where(target > a_bar, p["activation_time_constant"] * (0.5 + 1.5 * a_bar),
-                   p["deactivation_time_constant"] / (0.5 + 1.5 * a_bar))
+    target = np.asarray(target, float)
+    tau = np.array([muscle.activation_time_constant(rising, a, tact, tdeact) for rising, a, tact, tdeact
+                    in zip(target > a_bar, a_bar, p["activation_time_constant"], p["deactivation_time_constant"])])
     return a_bar + tau * (target - a_bar) / horizon
 
 
@@ -309,7 +297,7 @@ def make_env(task: str = "reach_stable", duration: float | None = None, noise: b
 
 def run_episode(env, gains: Gains | None = None, task_name: str = "", progress=None):
     """One CMC episode: returns (``task.episode_metrics()``, trajectory for
-    :func:`ptl_mj.suite.rollout.save_trajectory`, :meth:`ComputedMuscleControl.summary`).
+    :func:`ptl_mj.rundir.save_trajectory`, :meth:`ComputedMuscleControl.summary`).
 
     ``progress(step, total)``, if given, is called after every control step."""
     controller = ComputedMuscleControl(env, gains)
@@ -324,37 +312,12 @@ def run_episode(env, gains: Gains | None = None, task_name: str = "", progress=N
     return env.task.episode_metrics(), trajectory, controller.summary()
 
 
-class _Bar:
-    """A one-line progress bar on stderr, redrawn every 2 % of the episode."""
-
-    def __init__(self, stream=sys.stderr):
-        self.stream, self.start, self.shown = stream, time.perf_counter(), -1
-
-    def __call__(self, step, total):
-        percent = 100 * step // total
-        if percent // 2 == self.shown and step < total:
-            return
-        self.shown = percent // 2
-        elapsed = time.perf_counter() - self.start
-        filled = 25 * step // total
-        self.stream.write(f"\r[{'#' * filled}{'.' * (25 - filled)}] {step}/{total} steps  {elapsed:5.1f} s")
-        if step >= total:
-            self.stream.write("\n")
-        self.stream.flush()
-
-
 def _check_out(out: Path, force: bool) -> None:
     if out.exists() and not out.is_dir():
         raise FileExistsError(f"--out {out} exists and is not a directory")
     taken = [name for name in (TRAJECTORY, METRICS, SETTINGS) if (out / name).exists()]
     if taken and not force:
         raise FileExistsError(f"{out} already holds {', '.join(taken)}; pass --force to overwrite")
-
-
-def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    tmp.replace(path)
 
 
 def main(argv=None) -> int:
@@ -396,9 +359,12 @@ def main(argv=None) -> int:
     try:
         if args.out is not None:
             args.out.mkdir(parents=True, exist_ok=True)
+        bar = Progress(env.task.steps, what="step", count_unit="steps", enabled=not args.quiet)
         start = time.perf_counter()
-        metrics, trajectory, summary = run_episode(env, gains, args.task, progress=None if args.quiet else _Bar())
+        metrics, trajectory, summary = run_episode(env, gains, args.task,
+                                                   progress=None if args.quiet else lambda step, _: bar.update(step))
         wall = time.perf_counter() - start
+        bar.close()
     except OSError as err:
         print(f"error: cannot write to --out {args.out}: {err.strerror or err}", file=sys.stderr)
         return 2
@@ -412,8 +378,8 @@ def main(argv=None) -> int:
     print(f"wall time: {wall:.1f} s for {summary['steps']} steps", file=sys.stderr)
     if args.out is not None:
         save_trajectory(args.out / TRAJECTORY, trajectory)
-        _write_json(args.out / METRICS, metrics)
-        _write_json(args.out / SETTINGS, {"method": "cmc", "task": args.task, "duration": env.task.steps
+        write_json(args.out / METRICS, metrics)
+        write_json(args.out / SETTINGS, {"method": "cmc", "task": args.task, "duration": env.task.steps
                                           * env.task.timestep, "noise": args.noise, "seed": args.seed,
                                           "gains": dataclasses.asdict(gains), **summary,
                                           "wall_s": round(wall, 3)})

@@ -11,6 +11,12 @@ State per muscle: activation ``a`` and fiber length ``lce`` (m); input: excitati
 - Contractile element (eq. 3-5): Gaussian active force-length, exponential passive force,
   Thelen's inverse force-velocity continued linearly outside ``(0, 0.95·Flen·ā·f_l)``.
 
+Each curve is one compiled function, written once: :func:`activation_time_constant` (eq. 1),
+:func:`pennation` (eq. 2), :func:`tendon_force_length`, :func:`active_force_length` (eq. 3),
+:func:`passive_force_length` (eq. 4), :func:`force_velocity` (eq. 5) and its inverse
+:func:`dlce_norm`. :func:`rates` composes them into the state derivatives; computed muscle
+control (:mod:`ptl_mj.control.cmc`) composes them into the force it inverts.
+
 Integration (ours, not OpenSim's): one call to :func:`advance` moves a muscle over one time
 step with classical RK4, split into as many equal substeps as the fiber ODE's stiffness at
 the start of the step needs (``|∂l̇ce/∂lce|·h <= 0.5``). That keeps 1 ms steps stable and
@@ -154,7 +160,59 @@ def params_from_model(model) -> list[MuscleParams]:
 
 
 # --------------------------------------------------------------------------- compiled core
+# The curves of eq. 1-5, one function each; :func:`rates` composes them, and so does
+# :mod:`ptl_mj.control.cmc` (which inverts the model). Scalars in, scalars out.
 _E3 = math.exp(3.0)
+
+
+@numba.njit(cache=True)
+def activation_time_constant(rising, a, tact, tdeact):
+    """Eq. 1's τ at activation ā: τ_act·(0.5 + 1.5ā) while rising (u > ā), else τ_deact/(0.5 + 1.5ā)."""
+    if rising:
+        return tact * (0.5 + 1.5 * a)
+    return tdeact / (0.5 + 1.5 * a)
+
+
+@numba.njit(cache=True)
+def pennation(lopt, alpha0, phimax, lce):
+    """Eq. 2, constant-width pennation: (fiber length held at or above the shortest one, cos φ, shortest
+    fiber length). The shortest is lopt·sin α0/sin φmax (1 % of lopt without a largest angle)."""
+    height = lopt * math.sin(alpha0)
+    sin_max = math.sin(phimax)
+    lmin = height / sin_max if phimax > 1e-14 else 0.01 * lopt
+    lc = max(lce, lmin)
+    cosphi = 1.0
+    if alpha0 > 2.2e-16:
+        if lc > lmin and height / lc < sin_max:
+            cosphi = math.cos(math.asin(height / lc))
+        else:
+            cosphi = math.cos(phimax)
+    return lc, cosphi, lmin
+
+
+@numba.njit(cache=True)
+def tendon_force_length(strain, e0t):
+    """Thelen's tendon force-strain f_se: exponential toe, then linear; F^T = F0·f_se."""
+    etoe = 99.0 * e0t * _E3 / (166.0 * _E3 - 67.0)
+    if strain > etoe:
+        return 0.67 / (e0t - etoe) * (strain - etoe) + 0.33
+    if strain > 0.0:
+        return 0.33 / (_E3 - 1.0) * (math.exp(3.0 * strain / etoe) - 1.0)
+    return 0.0
+
+
+@numba.njit(cache=True)
+def active_force_length(ln, kact):
+    """Eq. 3, the Gaussian active force-length f_l at normalised fiber length l̃ = lce/lopt."""
+    return math.exp(-(ln - 1.0) * (ln - 1.0) / kact)
+
+
+@numba.njit(cache=True)
+def passive_force_length(ln, kpas, e0m):
+    """Eq. 4, the exponential passive fiber force f_pe at l̃ (0 when l̃ <= 1)."""
+    if ln > 1.0:
+        return (math.exp(kpas * (ln - 1.0) / e0m) - 1.0) / (math.exp(kpas) - 1.0)
+    return 0.0
 
 
 @numba.njit(cache=True)
@@ -183,6 +241,25 @@ def dlce_norm(a, fal, fm, af, flen, threshold):
 
 
 @numba.njit(cache=True)
+def force_velocity(a, vn, af, flen, threshold):
+    """Eq. 5, Thelen's force-velocity multiplier f_v at activation ā and normalised fiber velocity
+    ṽ = l̇ce/(vmax·lopt) (negative shortening): the inverse of :func:`dlce_norm`, whose fiber force
+    is ā·f_l·f_v. Continued linearly (C¹) where :func:`dlce_norm` is: for ṽ < −c (f_v < 0) and
+    above the lengthening threshold (f_v > threshold·Flen), with c = 0.25 + 0.75ā."""
+    c = 0.25 + 0.75 * a
+    if vn < -c:
+        return (vn + c) / (c * (1.0 + 1.0 / af))
+    if vn <= 0.0:
+        return (c + vn) / (c - vn / af)
+    k = (2.0 + 2.0 / af) / (flen - 1.0)
+    b_top = k * flen * (1.0 - threshold)  # Thelen's b/(ā·f_l) at f_v = threshold·Flen
+    v_top = c * (threshold * flen - 1.0) / b_top
+    if vn <= v_top:
+        return (c + vn * k * flen) / (c + vn * k)
+    return threshold * flen + (vn - v_top) * b_top * b_top / (c * b_top + c * (threshold * flen - 1.0) * k)
+
+
+@numba.njit(cache=True)
 def rates(pd, pb, a, lce, lmt, u):
     """(ȧ, l̇ce, F^T) of one muscle; pd/pb are its dynprm/biasprm rows."""
     f0, lopt, lts, alpha0, vmax = pd[0], pd[1], pd[2], pd[3], pd[4]
@@ -191,35 +268,14 @@ def rates(pd, pb, a, lce, lmt, u):
     # eq. 1, activation
     uc = min(max(u, 0.0), 1.0)
     ac = min(max(a, amin), 1.0)
-    if uc > ac:
-        tau = tact * (0.5 + 1.5 * ac)
-    else:
-        tau = tdeact / (0.5 + 1.5 * ac)
-    adot = (uc - ac) / tau
-    # eq. 2, constant-width pennation
-    height = lopt * math.sin(alpha0)
-    sin_max = math.sin(phimax)
-    lmin = height / sin_max if phimax > 1e-14 else 0.01 * lopt
-    lc = max(lce, lmin)
-    cosphi = 1.0
-    if alpha0 > 2.2e-16:
-        if lc > lmin and height / lc < sin_max:
-            cosphi = math.cos(math.asin(height / lc))
-        else:
-            cosphi = math.cos(phimax)
-    # tendon force-strain
-    strain = (lmt - lc * cosphi) / lts - 1.0
-    etoe = 99.0 * e0t * _E3 / (166.0 * _E3 - 67.0)
-    if strain > etoe:
-        fse = 0.67 / (e0t - etoe) * (strain - etoe) + 0.33
-    elif strain > 0.0:
-        fse = 0.33 / (_E3 - 1.0) * (math.exp(3.0 * strain / etoe) - 1.0)
-    else:
-        fse = 0.0
+    adot = (uc - ac) / activation_time_constant(uc > ac, ac, tact, tdeact)
+    # eq. 2, constant-width pennation; the tendon's force-strain
+    lc, cosphi, lmin = pennation(lopt, alpha0, phimax, lce)
+    fse = tendon_force_length((lmt - lc * cosphi) / lts - 1.0, e0t)
     # eq. 3-5, fiber force-length and inverse force-velocity
     ln = lc / lopt
-    fal = math.exp(-(ln - 1.0) * (ln - 1.0) / kact)
-    fpe = (math.exp(kpas * (ln - 1.0) / e0m) - 1.0) / (math.exp(kpas) - 1.0) if ln > 1.0 else 0.0
+    fal = active_force_length(ln, kact)
+    fpe = passive_force_length(ln, kpas, e0m)
     vn = dlce_norm(ac, fal, fse / cosphi - fpe, af, flen, fvth)
     if lce <= lmin and vn <= 0.0:
         vn = 0.0

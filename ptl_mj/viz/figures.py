@@ -16,36 +16,41 @@ name; groups named after the paper's four methods make Figs. 6-9, ``p2p_stable``
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure  # no pyplot: no global backend to pick, nothing kept open
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ptl_mj.learn import config as configs# noqa: E402
-from ptl_mj.physics.arm import MUSCLES, load_physics  # noqa: E402
-from ptl_mj.rundir import load_trajectory  # noqa: E402
-from ptl_mj.suite import ptl_arm  # noqa: E402
+from ptl_mj.files import atomic_output, parse_toml, read_text
+from ptl_mj.learn import config as configs
+from ptl_mj.physics.arm import load_physics
+from ptl_mj.physics.names import MUSCLES
+from ptl_mj.rundir import load_trajectory, read_metrics
+from ptl_mj.suite import ptl_arm
 
 METHODS = ("qnet", "qnet_noise", "ptl", "ptl_noise")
-LABELS = {"qnet": "Q-network", "qnet_noise": "Q-network + noise", "ptl": "PTL", "ptl_noise": "PTL + noise"}
-COLORS = {"qnet": "tab:gray", "qnet_noise": "tab:orange", "ptl": "tab:blue", "ptl_noise": "tab:red"}
+BASELINES = ("ppo", "ppo_phased", "sac", "sac_phased")  # python -m ptl_mj.baselines runs (with noise)
+LABELS = {"qnet": "Q-network", "qnet_noise": "Q-network + noise", "ptl": "PTL", "ptl_noise": "PTL + noise",
+          "ppo": "PPO", "ppo_phased": "PPO, phased targets", "sac": "SAC", "sac_phased": "SAC, phased targets"}
+COLORS = {"qnet": "tab:gray", "qnet_noise": "tab:orange", "ptl": "tab:blue", "ptl_noise": "tab:red",
+          "ppo": "tab:olive", "ppo_phased": "tab:green", "sac": "tab:pink", "sac_phased": "tab:purple"}
 MUSCLE_LABELS = [m.replace("_", " ") for m in MUSCLES]
 
 
 class Run:
+    """One run directory: its config, its ``metrics.csv`` as arrays per column, its trajectory."""
+
     def __init__(self, path: Path):
         self.path = path
-        self.config = configs.loads((path / "config.toml").read_text(), source=str(path / "config.toml"))
-        with open(path / "metrics.csv") as f:
-            rows = list(csv.DictReader(f))
+        raw = parse_toml(read_text(path / "config.toml"), str(path / "config.toml"))
+        # a ptl_mj.baselines run has its own schema ([baselines]); figures need only its name
+        self.config = raw if "baselines" in raw else configs.validate(raw, str(path / "config.toml"),
+                                                                      raw.get("name", "config"))
+        rows = read_metrics(path)
         if not rows:
             raise ValueError(f"{path / 'metrics.csv'} has no iterations")
-        self.metrics = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+        self.metrics = {k: np.array([r[k] for r in rows]) for k in rows[0]}
         self.name = self.config["name"]
 
     def trajectory(self):
@@ -78,8 +83,8 @@ def _band(ax, runs, key, color, label, scale=1.0):
 
 
 def fig_error(groups, out):
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for m in METHODS:
+    fig, ax = _figure(figsize=(7, 4.2))
+    for m in METHODS + BASELINES:
         if m in groups:
             _band(ax, groups[m], "mean_hand_error_cm", COLORS[m], LABELS[m])
     ax.axhline(0.746, color="k", lw=0.8, ls=":", label="paper, PTL + noise (0.746 cm)")
@@ -91,8 +96,8 @@ def fig_error(groups, out):
 
 
 def fig_allowed(groups, out):
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for m in METHODS:
+    fig, (ax1, ax2) = _figure(2, 1, figsize=(7, 6), sharex=True)
+    for m in METHODS + BASELINES:
         if m in groups:
             _band(ax1, groups[m], "allowed_error", COLORS[m], LABELS[m])
             _band(ax2, groups[m], "d", COLORS[m], LABELS[m])
@@ -107,7 +112,7 @@ def fig_allowed(groups, out):
 def fig_excitation(run: Run, out):
     traj = run.trajectory()
     t = traj["t"]
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    fig, (ax1, ax2) = _figure(2, 1, figsize=(7, 6), sharex=True)
     for i, label in enumerate(MUSCLE_LABELS):
         ax1.plot(t[1:], traj["excitation"][1:, i], lw=0.6, label=label)
         ax2.plot(t, traj["tendon_force"][:, i], lw=0.8, label=label)
@@ -130,7 +135,7 @@ def _arm_points(physics, theta):
 def fig_motion(physics, run: Run, path, title):
     traj = run.trajectory()
     t, theta, precise = traj["t"], traj["theta"], traj["theta_precise"]
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1, 1.3]})
+    fig, (ax1, ax2) = _figure(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1, 1.3]})
     for k, idx in enumerate(np.linspace(0, len(t) - 1, 6).astype(int)):
         shade = 0.25 + 0.75 * k / 5
         p, q = _arm_points(physics, theta[idx]), _arm_points(physics, precise[idx])
@@ -157,12 +162,16 @@ def fig_motion(physics, run: Run, path, title):
     return _save(fig, path)
 
 
+def _figure(*grid, figsize, **kwargs):
+    """A matplotlib ``Figure`` (no pyplot) and its axes, as ``plt.subplots`` would give them."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*grid, **kwargs)
+
+
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    with atomic_output(path, (".png",)) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     return path
 
 
@@ -182,9 +191,10 @@ def make_figures(paths, out) -> list[Path]:
 
 def _figures(physics, groups, out) -> list[Path]:
     written = []
-    if any(m in groups for m in METHODS):
+    if any(m in groups for m in METHODS + BASELINES):
         written += [fig_error(groups, out), fig_allowed(groups, out)]
-        showcase = next((groups[m][0] for m in ("ptl_noise", "ptl", "qnet_noise", "qnet") if m in groups), None)
+        showcase = next((groups[m][0] for m in ("ptl_noise", "ptl", "qnet_noise", "qnet") + BASELINES
+                         if m in groups), None)
         written.append(fig_excitation(showcase, out))
         written.append(fig_motion(physics, showcase, out / "fig9_postures.png",
                                   f"Fig. 9: final iteration of {showcase.path.name}"))
@@ -194,7 +204,7 @@ def _figures(physics, groups, out) -> list[Path]:
                                       f"Fig. {fig_no}: point-to-point from the "
                                       f"{name.split('_')[1]} start ({groups[name][0].path.name})"))
     if not written:
-        raise ValueError(f"no run is one of {', '.join(METHODS)}, p2p_stable or p2p_unstable: "
+        raise ValueError(f"no run is one of {', '.join(METHODS + BASELINES)}, p2p_stable or p2p_unstable: "
                          f"found {', '.join(sorted(groups))}")
     return written
 

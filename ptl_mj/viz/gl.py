@@ -1,8 +1,15 @@
-"""The OpenGL backend for off-screen rendering: OSMesa unless the user chose one.
+"""Which OpenGL MuJoCo renders with, and a clear error when its library is missing.
 
-MuJoCo and dm_control pick their backend from ``MUJOCO_GL`` when they are first imported, so
-:func:`prefer_osmesa` must run before either is. :func:`require_gl` then checks that the
-backend's library loads and turns a failure into an error that says what to install.
+MuJoCo and dm_control read ``MUJOCO_GL`` once, when first imported. :func:`choose_backend` sets
+ptl-mj's default (OSMesa, software rendering off screen, on a machine without a display; an
+explicit ``MUJOCO_GL`` always wins); ``import ptl_mj`` calls it, before anything can import
+MuJoCo, and that is the package's only side effect on import. This module imports nothing of
+ptl_mj, so the package root can call it first.
+
+At run time the renderer asks for OSMesa even with a display (:func:`prefer_osmesa`: a no-op
+once MuJoCo is loaded) and :func:`require_gl` checks that the backend's library loads, turning a
+failure into :class:`GLUnavailable`, whose message says what to install (:func:`missing`). The
+interactive viewer asks for GLFW instead (:func:`ptl_mj.viz.viewer.select_backend`).
 """
 
 from __future__ import annotations
@@ -15,6 +22,16 @@ DEBIAN_PACKAGE = "libosmesa6"
 
 class GLUnavailable(RuntimeError):
     """No usable OpenGL for off-screen rendering; the message says what to install."""
+
+
+def choose_backend() -> str:
+    """``MUJOCO_GL=osmesa`` when it is unset and there is no ``DISPLAY``; ``PYOPENGL_PLATFORM``
+    to match for OSMesa and EGL. Returns ``MUJOCO_GL`` ("" when MuJoCo will choose)."""
+    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+        os.environ["MUJOCO_GL"] = "osmesa"
+    if os.environ.get("MUJOCO_GL") in ("osmesa", "egl"):
+        os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    return os.environ.get("MUJOCO_GL", "")
 
 
 def prefer_osmesa() -> str:

@@ -1,7 +1,9 @@
 """Render presets: camera, size, fps and overlays as plain TOML in ``render/`` (validated on load).
 
-A preset file sets any of the keys of :data:`FIELDS`; the others keep their defaults. Unknown
-keys, wrong types and out-of-range values raise ``ValueError`` naming the key and the file.
+A preset file sets any of the keys of :data:`FIELDS`; the others keep their defaults. Files are
+read with :func:`ptl_mj.files.read_toml`. Unknown keys, wrong types, out-of-range values and
+malformed TOML raise ``ValueError`` (:class:`ptl_mj.files.InputError` for the file itself)
+naming the key and the file.
 """
 
 from __future__ import annotations
@@ -9,13 +11,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10: the tomli backport, if installed
-    try:
-        import tomli as tomllib
-    except ModuleNotFoundError:
-        tomllib = None
+from ptl_mj.files import read_toml
 
 OVERLAYS = ("panel", "text", "none")
 
@@ -109,10 +105,4 @@ def load(name_or_path: str | Path = "default") -> Preset:
             names = available()
             raise ValueError(f"unknown preset {text!r}; available: {', '.join(names) or 'none'} "
                              f"(in {presets_dir()}), or give a path to a .toml file")
-    if tomllib is None:
-        raise RuntimeError("reading a render preset needs Python >= 3.11 (tomllib) or the package tomli")
-    try:
-        values = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"{path}: not valid TOML: {err}") from None
-    return from_dict(values, name=path.stem, where=str(path))
+    return from_dict(read_toml(path), name=path.stem, where=str(path))

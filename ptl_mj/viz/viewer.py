@@ -81,7 +81,8 @@ def make_policy(spec: str, seed=None):
 def select_backend() -> None:
     """Make dm_control render with GLFW on the display; :class:`ViewerError` if it cannot.
 
-    Must run before dm_control is imported (``ptl_mj`` picks OSMesa when DISPLAY is unset).
+    Must run before dm_control is imported (``import ptl_mj`` picks OSMesa when DISPLAY is unset:
+    :func:`ptl_mj.viz.gl.choose_backend`).
     """
     if not os.environ.get("DISPLAY"):
         raise ViewerError(NO_DISPLAY)
