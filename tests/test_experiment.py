@@ -91,3 +91,126 @@ def test_variants_experiment_validates_and_names_runs_by_config():
     for directory, cfg in plan:
         assert "/" not in directory and directory == f"{cfg['name']}-seed0"
         assert cfg["iterations"] == 500
+
+
+# -- repeated and bad runs stop an experiment before its first run (issue 12, items 4 and 5)
+
+def _exp_file(tmp_path, body: str):
+    path = tmp_path / "exp.toml"
+    path.write_text("[experiment]\n" + body)
+    return path
+
+
+def _cli(capsys, *args):
+    from ptl_mj.learn import cli
+
+    code = cli.main([str(a) for a in args])
+    return code, capsys.readouterr().err
+
+
+def test_repeated_seed_is_refused_before_any_run(tmp_path, capsys):
+    path = _exp_file(tmp_path, 'configs = ["ptl"]\nseeds = [0, 0]\n')
+    with pytest.raises(configs.ConfigError, match="ptl-seed0 twice"):
+        experiment.runs(experiment.load(path))
+    code, err = _cli(capsys, "--config", path, "--out", tmp_path / "out", "-K", 1, "-T", 100)
+    assert code == 2 and err.startswith("error: ") and "ptl-seed0 twice" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_same_config_under_two_names_is_refused(tmp_path):
+    path = _exp_file(tmp_path, 'configs = ["ptl"]\nseeds = [0]\n[experiment.grid]\ntask.kappa = [0, 0.0]\n')
+    with pytest.raises(configs.ConfigError, match="the same config"):
+        experiment.runs(experiment.load(path))
+
+
+def test_bad_seed_fails_before_another_run_trains(tmp_path, capsys):
+    path = _exp_file(tmp_path, 'configs = ["ptl"]\nseeds = [-1, 0]\n')
+    code, err = _cli(capsys, "--config", path, "--out", tmp_path / "out", "-K", 1, "-T", 100)
+    assert code == 2 and "-1" in err and "seed" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_task_value_in_one_run_fails_before_the_first_run(tmp_path, capsys):
+    path = _exp_file(tmp_path, 'configs = ["ptl"]\nseeds = [0]\nthreads = 1\n'
+                               '[experiment.grid]\ntask.duration = [0.1, 0.1005]\n')
+    code, err = _cli(capsys, "--config", path, "--out", tmp_path / "out", "-K", 1)
+    assert code == 2 and "duration" in err and "Traceback" not in err, err
+    assert not (tmp_path / "out").exists()
+
+
+# -- grids, overrides, searches: the format
+
+def test_grid_runs_every_combination_for_every_config_and_seed(tmp_path):
+    path = _exp_file(tmp_path, 'configs = ["ptl", "qnet"]\nseeds = [0, 1]\nsingle = ["p2p_stable"]\n'
+                               '[experiment.overrides]\niterations = 7\nqnet.gamma = 0.9\n'
+                               '[experiment.grid]\ntask.kappa = [0, 0.03]\n"qnet.hidden" = [[8], [16, 16]]\n')
+    exp = experiment.load(path)
+    plan = dict(experiment.runs(exp, {"iterations": 2}))
+    assert len(plan) == 2 * 2 * 2 * 2 + 1
+    cfg = plan["ptl-kappa=0.03-hidden=16,16-seed1"]
+    assert cfg["task"]["kappa"] == 0.03 and cfg["qnet"]["hidden"] == [16, 16] and cfg["seed"] == 1
+    assert cfg["qnet"]["gamma"] == 0.9 and cfg["iterations"] == 2  # the command line's K over the overrides
+    assert plan["p2p_stable-seed0"]["task"]["kappa"] == configs.load("p2p_stable")["task"]["kappa"]
+    assert experiment.plan_params(exp)["qnet-kappa=0-hidden=8"] == {"task.kappa": 0, "qnet.hidden": [8]}
+
+
+@pytest.mark.parametrize("body, says", [
+    ('configs = ["ptl"]\n[experiment.grid]\ntask.kapa = [0, 1]\n', "'task.kapa'"),
+    ('configs = ["ptl"]\n[experiment.grid]\nseed = [0, 1]\n', "experiment.seeds"),
+    ('configs = ["ptl"]\n[experiment.grid]\n', "empty"),
+    ('configs = ["ptl"]\n[experiment.overrides]\nqnet.size = 3\n', "'qnet.size'"),
+    ('configs = ["ptl"]\n[experiment.grid]\ntask.kappa = [0]\n[experiment.search]\nbudget = 1\n'
+     '[experiment.search.space]\n"qnet.lr" = { uniform = [0.1, 1] }\n', "exclude each other"),
+    ('configs = ["ptl", "qnet"]\n[experiment.search]\nbudget = 1\n[experiment.search.space]\n'
+     '"qnet.lr" = { uniform = [0.1, 1] }\n', "exactly one"),
+    ('configs = ["ptl"]\n[experiment.search]\nbudget = 4\n[experiment.search.space]\n', "space is empty"),
+    ('configs = ["ptl"]\n[experiment.search]\nbudget = 4\nmetric = "wall_s"\n[experiment.search.space]\n'
+     '"qnet.lr" = { uniform = [0.1, 1] }\n', "metric"),
+    ('configs = ["ptl"]\n[experiment.search]\nbudget = 4\n[experiment.search.space]\n'
+     '"qnet.lr" = { normal = [0.1, 1] }\n', "qnet.lr must be one of"),
+    ('configs = ["ptl"]\n[experiment.search]\nbudget = 4\n[experiment.search.space]\n'
+     '"qnet.lr" = { uniform = [1, 0.1] }\n', "low < high"),
+])
+def test_bad_grid_and_search_tables_are_named(tmp_path, body, says):
+    with pytest.raises(configs.ConfigError, match=None) as err:
+        experiment.load(_exp_file(tmp_path, body))
+    assert says in str(err.value)
+
+
+def test_search_space_is_checked_at_its_ends(tmp_path):
+    path = _exp_file(tmp_path, 'configs = ["ptl"]\n[experiment.search]\nbudget = 2\n[experiment.search.space]\n'
+                               '"qnet.hidden" = { choice = [[8], [0]] }\n')
+    with pytest.raises(configs.ConfigError, match="hidden"):
+        experiment.search_base(experiment.load(path))
+
+
+def test_a_search_on_the_local_backend_says_to_use_ray(tmp_path, capsys):
+    code, err = _cli(capsys, "--config", "search_lr", "--backend", "local", "--out", tmp_path / "out")
+    assert code == 2 and "Ray Tune" in err and not (tmp_path / "out").exists()
+
+
+def test_bundled_sweeps_validate_every_run():
+    exp = experiment.load("sweep_kappa")
+    plan = experiment.runs(exp)
+    assert len(plan) == 3 * len(exp["seeds"]) and plan[0][0] == "ptl_noise-kappa=0.0-seed0"
+    search = experiment.load("search_lr")
+    assert search["search"]["budget"] >= 1 and len(experiment.search_base(search)) == len(search["seeds"])
+
+
+# -- --resume of an experiment: finished runs kept, begun ones continued, the others started
+
+def test_resume_continues_an_experiment_begun_in_part(tmp_path):
+    exp = {**miniature(tmp_path, seeds=(0, 1, 2)), "configs": ["ptl"], "single": []}
+    experiment.run(exp, tmp_path / "whole", MINI, threads=1, progress=False)
+    plan = dict(experiment.runs(exp, MINI))
+    part = tmp_path / "part"
+    train.train(plan["ptl-seed0"], part / "ptl-seed0", progress=False)  # finished
+    train.train(configs.with_overrides(plan["ptl-seed1"], {"iterations": 1}, source="t"), part / "ptl-seed1",
+                progress=False)  # begun; ptl-seed2 not begun
+    kept = (part / "ptl-seed0" / "metrics.csv").read_bytes()
+    experiment.run(exp, part, MINI, resume=True, threads=2, progress=False)
+    assert (part / "ptl-seed0" / "metrics.csv").read_bytes() == kept
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]  # noqa: E731
+    for directory in plan:
+        whole = rundir.read_metrics(tmp_path / "whole" / directory)
+        assert strip(rundir.read_metrics(part / directory)) == strip(whole), directory
