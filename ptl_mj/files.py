@@ -3,7 +3,9 @@
 Every file ptl-mj writes (configs, metrics, checkpoints, trajectories, summaries, videos) goes
 through :func:`atomic_output`: the bytes go to a temporary file beside the target, are flushed
 to disk and renamed over it, so a reader (or a crash) sees the old file or the new one, never
-half of one. Every TOML file is read through :func:`read_toml`, so a malformed or non-UTF-8
+half of one. A temporary file names the process that writes it (``.ptl-tmp-PID_HOST_...``); one
+left by a process that was killed (kill -9, a power cut) is removed by the next write into
+that directory. Every TOML file is read through :func:`read_toml`, so a malformed or non-UTF-8
 file is the same clear error everywhere.
 """
 
@@ -12,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import socket
 import sys
 import tempfile
 from pathlib import Path
@@ -32,13 +35,47 @@ class InputError(ValueError):
     """A file that cannot be read as what it should be; the message names the file."""
 
 
+def _host() -> str:
+    return socket.gethostname().replace("_", "-") or "localhost"  # "_" separates the name's fields
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(directory) -> list[Path]:
+    """Remove the temporary files in ``directory`` whose writer (a process on this host) has
+    died; returns them. A live writer's file is never touched."""
+    removed, host = [], _host()
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return removed
+    for entry in entries:
+        if not entry.name.startswith(TEMP_PREFIX):
+            continue
+        pid, _, rest = entry.name[len(TEMP_PREFIX):].partition("_")
+        owner_host = rest.partition("_")[0]
+        if pid.isdigit() and owner_host == host and not _alive(int(pid)):
+            with contextlib.suppress(OSError):
+                os.unlink(entry.path)
+                removed.append(Path(entry.path))
+    return removed
+
+
 @contextlib.contextmanager
 def atomic_output(path, suffixes=None):
     """Yield a temporary path beside ``path``; on success fsync it and rename it to ``path``,
     on failure remove it.
 
     Raises :class:`OutputError` at once if ``path`` cannot be written (no directory, not writable,
-    a directory itself, or a suffix not in ``suffixes``).
+    a directory itself, or a suffix not in ``suffixes``), and if the flush or the rename fails.
     """
     path = Path(path)
     if suffixes and path.suffix.lower() not in suffixes:
@@ -49,32 +86,60 @@ def atomic_output(path, suffixes=None):
     if not parent.is_dir():
         why = "is not a directory" if parent.exists() else "does not exist"
         raise OutputError(f"cannot write {path}: {parent} {why}")
+    remove_stale_temporaries(parent)
     try:
-        fd, name = tempfile.mkstemp(dir=parent, prefix=f"{TEMP_PREFIX}{path.stem}.", suffix=path.suffix)
+        fd, name = tempfile.mkstemp(dir=parent, prefix=f"{TEMP_PREFIX}{os.getpid()}_{_host()}_{path.stem}.",
+                                    suffix=path.suffix)
     except OSError as err:
         raise OutputError(f"cannot write {path}: {err.strerror or err} in {parent}") from None
     os.close(fd)
     tmp = Path(name)
     try:
         yield tmp
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; give it a normal file's mode
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        try:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; give it a normal file's mode
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except OSError as err:
+            raise OutputError(f"cannot write {path}: {err.strerror or err}") from None
+        _fsync_directory(parent)
     finally:
         tmp.unlink(missing_ok=True)
 
 
+def _fsync_directory(directory) -> None:
+    """Make a rename durable (best effort: not every file system can open a directory)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 def atomic_write(path, data: bytes | str | None = None, write=None) -> Path:
-    """Write ``data`` (or call ``write(binary_file)``) to ``path`` atomically."""
+    """Write ``data`` (or call ``write(binary_file)``) to ``path`` atomically.
+
+    A failed write (a full disk, an I/O error) is an :class:`OutputError` naming ``path``; the
+    old file, if any, is kept."""
     with atomic_output(path) as tmp:
-        with open(tmp, "wb") as f:
-            if write is not None:
-                write(f)
-            else:
-                f.write(data.encode() if isinstance(data, str) else data)
+        try:
+            with open(tmp, "wb") as f:
+                if write is not None:
+                    write(f)
+                else:
+                    f.write(data.encode() if isinstance(data, str) else data)
+        except OutputError:
+            raise
+        except OSError as err:
+            raise OutputError(f"cannot write {path}: {err.strerror or err}") from None
     return Path(path)
 
 
@@ -87,7 +152,7 @@ def parse_toml(text: str, source: str) -> dict:
     """TOML text as a dict; malformed TOML is an :class:`InputError` naming ``source``."""
     try:
         return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
+    except ValueError as err:  # TOMLDecodeError, or a number too long to convert
         raise InputError(f"{source}: malformed TOML: {err}") from None
 
 

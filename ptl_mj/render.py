@@ -1,8 +1,15 @@
 """``python -m ptl_mj.render``: off-screen videos (:mod:`ptl_mj.viz.render_cli`, drawing in :mod:`ptl_mj.viz.render`)."""
 
+import os
 import sys
 
-from ptl_mj.viz.render_cli import main
+try:
+    from ptl_mj.viz.render_cli import main
+except KeyboardInterrupt:  # Ctrl-C while the libraries load: nothing has started
+    if __name__ != "__main__":
+        raise
+    print("\nrender: interrupted while starting; nothing written", file=sys.stderr, flush=True)
+    os._exit(130)  # not sys.exit: a Ctrl-C inside an import makes Python end by SIGINT whatever the exit code
 
 if __name__ == "__main__":
     sys.exit(main())

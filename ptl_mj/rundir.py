@@ -5,8 +5,9 @@ file                contents
 ==================  ==========================================================================
 ``config.toml``     the resolved config (:mod:`ptl_mj.learn.config`)
 ``metrics.csv``     one row per iteration, columns :data:`COLUMNS`
-``checkpoint.pt``   the learner's state after the last completed iteration (torch)
+``checkpoint.pt``   the learner's state after the last completed iteration (torch, plain data)
 ``trajectory.npz``  one recorded episode, arrays :data:`TRAJECTORY_KEYS` (table below)
+``.lock``           the lock of the process writing the run (:class:`RunLock`); holds its PID
 ==================  ==========================================================================
 
 Trajectory arrays, indexed by control step t = 0..T (t = 0 the start):
@@ -24,33 +25,137 @@ key                shape      units  meaning
 ``tendon_force``   (T+1, 4)   N      tendon forces F^T
 ``d``              ()         steps  the forgetting factor the episode ran with
 ``task``           ()         -      task name, e.g. ``"reach_stable"``
+``iteration``      ()         -      optional: the training iteration the episode is (1..K)
 =================  =========  =====  =================================================================
 
-Every write is atomic (:func:`ptl_mj.files.atomic_output`). Nothing here knows the learner;
-:mod:`ptl_mj.learn.train` decides what goes in and in which order.
+Every write is atomic (:func:`ptl_mj.files.atomic_write`). A checkpoint holds only tensors,
+numbers, strings and lists or dicts of them, and is loaded with ``torch.load(weights_only=True)``:
+loading one never runs code from it. Nothing here knows the learner; :mod:`ptl_mj.learn.train`
+decides what goes in and in which order.
 """
 
 from __future__ import annotations
 
+import collections
 import csv
 import io
+import os
+import pickle
+import re
 from pathlib import Path
 
 import numpy as np
 
-from ptl_mj.files import InputError, atomic_output, atomic_write
+from ptl_mj.files import TEMP_PREFIX, InputError, atomic_write
 
 CONFIG, METRICS, CHECKPOINT, TRAJECTORY = "config.toml", "metrics.csv", "checkpoint.pt", "trajectory.npz"
+LOCK = ".lock"
+RUN_FILES = (CONFIG, METRICS, CHECKPOINT, TRAJECTORY)
 COLUMNS = ("iteration", "d", "allowed_error", "actual_error", "mean_joint_error_rad", "mean_hand_error_cm",
            "final_hand_error_cm", "mean_excitation", "wall_s")
 TRAJECTORY_KEYS = ("t", "theta", "theta_target", "theta_precise", "excitation", "activation",
                    "tendon_force", "d", "task")
-CHECKPOINT_KEYS = {"config", "iteration", "rows", "learner"}  # resolved config, iterations done, metrics rows, state
+CHECKPOINT_KEYS = {"config", "iteration", "rows", "learner"}  # config TOML text, iterations done, rows, state
 _TRAJECTORY_ROWS = ("theta", "theta_target", "theta_precise", "excitation", "activation", "tendon_force")
 
 
 class RunError(RuntimeError):
     """A run directory that cannot be used as asked; nothing in it was changed."""
+
+
+def holds_run(out) -> bool:
+    """Whether ``out`` holds anything besides the lock and temporary files (a run, or other files)."""
+    out = Path(out)
+    return out.is_dir() and any(p.name != LOCK and not p.name.startswith(TEMP_PREFIX) for p in out.iterdir())
+
+
+# -- one writer per run directory
+
+class RunLock:
+    """An exclusive OS lock (``flock``) on ``OUT/.lock``, held while a process writes the run in ``OUT``.
+
+    The kernel releases it when the process ends, however it ends (kill -9 included), so a lock is
+    never stale; the file stays and holds the PID of its last holder. ``acquire`` creates ``OUT`` if
+    needed and raises :class:`RunError` at once, naming the directory and the holder's PID, if
+    another process (or another thread of this one) holds the lock. A context manager.
+    """
+
+    def __init__(self, out):
+        self.out = Path(out)
+        self.path = self.out / LOCK
+        self._fd = None
+
+    def acquire(self) -> "RunLock":
+        import fcntl
+
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as err:
+            raise RunError(f"cannot write to --out {self.out}: {err.strerror or err}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _pid_in(fd)
+            os.close(fd)
+            raise _in_use(self.out, holder) from None
+        except OSError as err:  # a file system without locks
+            os.close(fd)
+            raise RunError(f"cannot lock {self.path}: {err.strerror or err}") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # closing the last descriptor releases the lock
+            self._fd = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()
+
+    @staticmethod
+    def holder(out) -> int | None:
+        """The PID holding ``out``'s lock (0 if unknown), or None if no process holds it. Creates nothing."""
+        import fcntl
+
+        try:
+            fd = os.open(Path(out) / LOCK, os.O_RDONLY | os.O_CLOEXEC)
+        except OSError:
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return _pid_in(fd)
+        except OSError:
+            return None
+        finally:
+            os.close(fd)
+        return None
+
+    @classmethod
+    def check(cls, out) -> None:
+        """Raise the :class:`RunError` that :meth:`acquire` would if another holds ``out``'s lock; creates nothing."""
+        holder = cls.holder(out)
+        if holder is not None:
+            raise _in_use(Path(out), holder)
+
+
+def _in_use(out: Path, pid: int) -> RunError:
+    who = f"process {pid}" + (" (this process)" if pid == os.getpid() else "") if pid else "another process"
+    return RunError(f"{out} is in use: {who} is writing a run there (it holds {out / LOCK}); wait for it to "
+                    "end or choose another --out")
+
+
+def _pid_in(fd) -> int:
+    try:
+        return int(os.pread(fd, 32, 0).decode().strip() or 0)
+    except (OSError, ValueError):
+        return 0
 
 
 # -- metrics.csv
@@ -108,15 +213,15 @@ def _is_number(text) -> bool:
 # -- trajectory.npz
 
 def save_trajectory(path, trajectory: dict) -> Path:
-    """Write ``trajectory`` (a dict with :data:`TRAJECTORY_KEYS`) as ``.npz``, atomically."""
+    """Write ``trajectory`` (a dict with :data:`TRAJECTORY_KEYS`, optionally ``iteration``) as
+    ``.npz``, atomically."""
     path = Path(path)
     missing = [k for k in TRAJECTORY_KEYS if k not in trajectory]
     if missing:
         raise ValueError(f"trajectory lacks {', '.join(missing)}")
-    with atomic_output(path) as tmp:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **{k: np.asarray(trajectory[k]) for k in TRAJECTORY_KEYS})
-    return path
+    keys = TRAJECTORY_KEYS + (("iteration",) if trajectory.get("iteration") is not None else ())
+    arrays = {k: np.asarray(trajectory[k]) for k in keys}
+    return atomic_write(path, write=lambda f: np.savez_compressed(f, **arrays))
 
 
 def load_trajectory(path) -> dict:
@@ -137,26 +242,82 @@ def load_trajectory(path) -> dict:
         if len(out[k]) != n:
             raise ValueError(f"{path}: {k} has {len(out[k])} rows, t has {n}")
     out["d"], out["task"] = int(out["d"]), str(out["task"])
+    if "iteration" in out:
+        out["iteration"] = int(out["iteration"])
     return out
 
 
 # -- checkpoint.pt
 
 def write_checkpoint(path, state: dict) -> Path:
+    """Save ``state`` (keys :data:`CHECKPOINT_KEYS`) atomically. Numpy arrays and scalars become
+    tensors and Python numbers; anything that ``torch.load(weights_only=True)`` would refuse
+    (any other object) is a ``TypeError`` here, before anything is written."""
     import torch
 
-    return atomic_write(path, write=lambda f: torch.save(state, f))
+    buffer = io.BytesIO()  # torch's writer turns a failed file write into a RuntimeError: write bytes
+    torch.save(_plain(state, "checkpoint"), buffer)
+    return atomic_write(path, buffer.getbuffer())
+
+
+def _plain(value, where):
+    import torch
+
+    if isinstance(value, np.generic):  # numpy scalars (np.float64 is a float, np.str_ a str) as Python's
+        value = value.item()
+    if value is None or type(value) in (bool, int, float, str) or isinstance(value, torch.Tensor):
+        return value
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "biuf":
+            raise TypeError(f"{where}: cannot store a {value.dtype} array in a checkpoint")
+        return torch.from_numpy(np.ascontiguousarray(value))
+    if isinstance(value, dict):
+        if not all(type(k) is str for k in value):
+            raise TypeError(f"{where}: checkpoint dict keys must be strings")
+        kind = collections.OrderedDict if isinstance(value, collections.OrderedDict) else dict
+        return kind((k, _plain(v, f"{where}.{k}")) for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return (list if isinstance(value, list) else tuple)(_plain(v, f"{where}[{i}]") for i, v in enumerate(value))
+    raise TypeError(f"{where}: a checkpoint holds tensors, numbers and strings, not {type(value).__name__}")
 
 
 def read_checkpoint(path) -> dict:
-    """The dict saved by :func:`write_checkpoint` (keys :data:`CHECKPOINT_KEYS`); an unreadable
-    file or another kind of file is a :class:`RunError`."""
+    """The dict saved by :func:`write_checkpoint`, loaded with ``torch.load(weights_only=True)``
+    (and, for an earlier version's checkpoint, numpy arrays of numbers allowed too).
+
+    A file that is unreadable, holds other objects (whose loading could run code) or lacks
+    :data:`CHECKPOINT_KEYS` is a :class:`RunError` naming it; nothing in it is executed."""
     import torch
 
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        try:
+            ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        except pickle.UnpicklingError:  # perhaps an earlier version's, with numpy arrays of numbers in it
+            with torch.serialization.safe_globals(_numeric_array_globals()):
+                ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        found = re.search(r"GLOBAL ([\w.]+)", str(err))
+        what = f"a {found.group(1)} object" if found else "objects of other kinds"
+        raise RunError(f"refusing to load checkpoint {path}: it holds {what}, and only tensors, numbers and "
+                       "strings are loaded (loading other objects could run code)") from None
     except Exception as err:
-        raise RunError(f"checkpoint {path} is corrupt or unreadable ({type(err).__name__}: {err})") from err
-    if not isinstance(ckpt, dict) or not CHECKPOINT_KEYS <= set(ckpt):
+        raise RunError(f"checkpoint {path} is corrupt or unreadable ({type(err).__name__}: {err})") from None
+    if not isinstance(ckpt, dict) or not CHECKPOINT_KEYS <= set(ckpt) or not isinstance(ckpt["config"], (str, dict)):
         raise RunError(f"checkpoint {path} is not a ptl_mj.train checkpoint")
     return ckpt
+
+
+def _numeric_array_globals() -> list:
+    """What unpickling a numpy array of numbers needs (checkpoints of earlier ptl_mj versions held the
+    noise generator's state as one); arrays of other objects stay refused."""
+    import numpy.dtypes
+
+    numeric = []
+    for name in numpy.dtypes.__all__:
+        try:
+            if getattr(numpy.dtypes, name)().kind in "biuf":
+                numeric.append(getattr(numpy.dtypes, name))
+        except (TypeError, ValueError):
+            pass
+    reconstruct = np.zeros(1).__reduce__()[0]  # numpy's array rebuilder, by whatever module path it has
+    return [reconstruct, np.ndarray, np.dtype, *numeric]

@@ -121,9 +121,17 @@ def with_overrides(cfg: dict, overrides: dict, source: str) -> dict:
     return validate(raw, source=source, name=cfg["name"])
 
 
+SEEDS = 2**32  # a seed lies in [0, 2³²): numpy's RandomState takes no other
+NET_BYTES_PER_PARAMETER = 32  # float64 parameters, the checkpoint's copy, and room to spare
+
+
 def validate(raw: dict, source: str = "config", name: str = "config") -> dict:
+    """``raw`` merged over :data:`DEFAULTS` and checked: every key and type, the seed's range, the
+    network (:class:`~ptl_mj.learn.qnet.QNetConfig`, and its size against the memory available)
+    and the task (built once, as training builds it). Returns the resolved config; any problem is a
+    :class:`ConfigError` naming ``source`` and the key."""
     cfg = copy.deepcopy(DEFAULTS)
-    cfg["name"] = str(raw.get("name", name))
+    cfg["name"] = _name(source, raw.get("name", name))
     for key, value in raw.items():
         if key == "name":
             continue
@@ -139,19 +147,64 @@ def validate(raw: dict, source: str = "config", name: str = "config") -> dict:
         else:
             cfg[key] = _typed(source, key, DEFAULTS[key], value)
     if cfg["method"] not in METHODS:
-        raise ConfigError(f"{source}: unknown method {cfg['method']!r}; valid: {', '.join(METHODS)}")
+        raise ConfigError(f"{source}: method: unknown method {cfg['method']!r}; valid: {', '.join(METHODS)}")
     if cfg["task"]["name"] not in TASKS:
-        raise ConfigError(f"{source}: unknown task {cfg['task']['name']!r}; valid: {', '.join(TASKS)}")
+        raise ConfigError(f"{source}: task.name: unknown task {cfg['task']['name']!r}; valid: {', '.join(TASKS)}")
     if cfg["iterations"] <= 0:
         raise ConfigError(f"{source}: iterations (K) must be a positive integer, got {cfg['iterations']}")
+    if not 0 <= cfg["seed"] < SEEDS:
+        raise ConfigError(f"{source}: seed must lie in [0, 2**32), got {cfg['seed']}")
     for key, value in cfg["state"].items():
         if not (value > 0 or (key == "target_velocity_scale" and value == 0)):
             raise ConfigError(f"{source}: state.{key} must be > 0, got {value}")
-    try:
-        qnet_config(cfg)
-    except ValueError as err:
-        raise ConfigError(f"{source}: {err}") from err
+    _check_qnet(cfg, source)
+    _check_task(cfg, source)
     return cfg
+
+
+def _name(source, value) -> str:
+    """A run's name (it names the default run directory): text without path separators or control characters."""
+    if not isinstance(value, str) or not value or value in (".", "..") or len(value) > 200 \
+            or any(c in "/\\" or not c.isprintable() for c in value):
+        raise ConfigError(f"{source}: name must be a short text without '/', '\\' or control characters, "
+                          f"got {value!r}")
+    return value
+
+
+def _check_qnet(cfg: dict, source: str) -> None:
+    """Each [qnet] value alone, then together (u_min < u_max); then the network's size."""
+    alone = {f.name: f.default for f in QNetConfig.__dataclass_fields__.values()} | {"u_min": 0.0, "u_max": 1.0}
+    for key, value in cfg["qnet"].items():
+        try:
+            QNetConfig(**{**alone, key: tuple(value) if isinstance(value, list) else value})
+        except ValueError as err:
+            raise ConfigError(f"{source}: qnet.{key}: {err}") from None
+    try:
+        net = qnet_config(cfg)
+    except ValueError as err:
+        raise ConfigError(f"{source}: qnet.u_min, qnet.u_max: {err}") from None
+    sizes = (net.inputs, *net.hidden, 8)
+    parameters = sum((n_in + 1) * n_out for n_in, n_out in zip(sizes[:-1], sizes[1:]))
+    needed, available = parameters * NET_BYTES_PER_PARAMETER, ptl_arm.available_memory()
+    if available is not None and needed > available:
+        raise ConfigError(f"{source}: qnet.hidden = {list(net.hidden)}: a network of {parameters:,} parameters "
+                          f"needs about {needed / 1e9:.3g} GB of memory; {available / 1e9:.3g} GB is available")
+
+
+def _check_task(cfg: dict, source: str) -> None:
+    """Build the task once, as training will (noise values are checked even where the method turns
+    the noise off), so that a bad [task] value is an error naming it before any run starts."""
+    kwargs = task_kwargs(cfg)
+    t = cfg["task"]
+    if t["sensor_noise"] is not False:
+        kwargs["sensor_noise"] = tuple(t["sensor_noise"])
+    if t["execution_noise"] is not False:
+        kwargs["execution_noise"] = t["execution_noise"]
+    try:
+        env = suite.load("ptl_arm", t["name"], task_kwargs=kwargs)
+    except ptl_arm.TaskArgumentError as err:
+        raise ConfigError(f"{source}: {', '.join(f'task.{k}' for k in err.keywords)}: {err.reason}") from None
+    env.physics.free()
 
 
 def _typed(source, key, default, value):
@@ -159,6 +212,8 @@ def _typed(source, key, default, value):
         return False  # noise off
     kind = type(default)
     if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        if abs(value) > 2**1023:
+            raise ConfigError(f"{source}: {key} must be a finite number, got a {value.bit_length()}-bit integer")
         value = float(value)
     if kind is list:
         if not isinstance(value, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -183,8 +238,8 @@ def step_overrides(iterations: int | None = None, steps: int | None = None) -> d
     if iterations is not None:
         out["iterations"] = iterations
     if steps is not None:
-        if steps <= 0:
-            raise ConfigError(f"--steps (T) must be a positive integer, got {steps}")
+        if not 0 < steps < 2**62:
+            raise ConfigError(f"--steps (T) must be a positive integer below 2**62, got {steps}")
         out["task"] = {"duration": steps * ptl_arm.TIMESTEP}
     return out
 
@@ -219,7 +274,8 @@ def dumps(cfg: dict) -> str:
         if isinstance(v, (int, float)):
             return repr(v)
         if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+            return '"' + "".join(_ESCAPES.get(c, f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else c)
+                                 for c in v) + '"'
         if isinstance(v, (list, tuple)):
             return "[" + ", ".join(value(x) for x in v) + "]"
         raise TypeError(f"cannot write {v!r} as TOML")
@@ -229,6 +285,9 @@ def dumps(cfg: dict) -> str:
         if isinstance(entries, dict):
             lines += ["", f"[{table}]"] + [f"{k} = {value(v)}" for k, v in entries.items()]
     return "\n".join(lines) + "\n"
+
+
+_ESCAPES = {'"': '\\"', "\\": "\\\\"}  # TOML basic strings; control characters become \uXXXX
 
 
 def loads(text: str, source: str = "config") -> dict:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import torch
 from dm_control.rl.control import PhysicsError
 
 from ptl_mj import rundir, suite
@@ -88,12 +89,20 @@ class Learner:
 
     # -- checkpoints
     def state(self) -> dict:
-        return {"net": self.net.state_dict(), "d": self.task.d, "random": self.task.random.get_state()}
+        """The learner's state as plain data (tensors, numbers, strings): the network's parameters,
+        the phase d and the noise generator's state (:func:`ptl_mj.rundir.write_checkpoint`)."""
+        kind, keys, pos, has_gauss, cached = self.task.random.get_state()
+        random = {"bit_generator": kind, "keys": torch.from_numpy(np.asarray(keys, np.int64)), "pos": int(pos),
+                  "has_gauss": int(has_gauss), "cached_gaussian": float(cached)}
+        return {"net": self.net.state_dict(), "d": int(self.task.d), "random": random}
 
     def load_state(self, state: dict) -> None:
+        """Continue from :meth:`state`'s result, bit for bit."""
         self.net.load_state_dict(state["net"])  # copies into the same storage the kernel views
         self.task.schedule.d = int(state["d"])
-        self.task.random.set_state(state["random"])
+        r = state["random"]
+        self.task.random.set_state((r["bit_generator"], r["keys"].numpy().astype(np.uint32), r["pos"],
+                                    r["has_gauss"], r["cached_gaussian"]))
 
 
 def _warnings(physics) -> str:
@@ -125,6 +134,57 @@ class Policy:
             o["joint_angles"], o["joint_velocities"], o["target"], o["target_velocity"], self.scales)))
 
 
+def load_checkpoint(path) -> dict:
+    """A training checkpoint (:func:`ptl_mj.rundir.read_checkpoint`: plain data only, nothing in it
+    runs) with its config parsed and validated; a malformed one is a :class:`~ptl_mj.rundir.RunError`."""
+    ckpt = rundir.read_checkpoint(path)
+    if isinstance(ckpt["config"], dict):
+        ckpt = _from_earlier_version(ckpt, path)
+    try:
+        cfg = configs.loads(ckpt["config"], source=f"{path} (its config)")
+    except configs.ConfigError as err:
+        raise rundir.RunError(str(err)) from None
+    if not _well_formed(ckpt):
+        raise rundir.RunError(f"checkpoint {path} is not a ptl_mj.train checkpoint (its learner state or "
+                              "rows are malformed)")
+    learner = ckpt["learner"]
+    try:
+        QNetwork(configs.qnet_config(cfg)).load_state_dict(learner["net"])
+    except RuntimeError as err:
+        raise rundir.RunError(f"checkpoint {path}: its network does not fit its config ({err})") from None
+    return {**ckpt, "config": cfg}
+
+
+def _from_earlier_version(ckpt: dict, path) -> dict:
+    """A checkpoint as ptl_mj wrote it before checkpoints held plain data (the config as a dict, the
+    noise generator's state as numpy's tuple), in today's form; resuming writes today's."""
+    learner = ckpt["learner"]
+    random = learner.get("random") if isinstance(learner, dict) else None
+    if isinstance(random, tuple) and len(random) == 5 and isinstance(random[1], np.ndarray):
+        learner = {**learner, "random": {
+            "bit_generator": random[0], "keys": torch.from_numpy(random[1].astype(np.int64)), "pos": int(random[2]),
+            "has_gauss": int(random[3]), "cached_gaussian": float(random[4])}}
+    try:
+        config = configs.dumps(ckpt["config"])
+    except TypeError as err:
+        raise rundir.RunError(f"checkpoint {path} holds a config that is not one ({err})") from None
+    return {**ckpt, "config": config, "learner": learner}
+
+
+def _well_formed(ckpt: dict) -> bool:
+    """Whether a checkpoint's entries have the types :meth:`Learner.state` and ``train`` write."""
+    learner, iteration, rows = ckpt["learner"], ckpt["iteration"], ckpt["rows"]
+    if not (isinstance(iteration, int) and isinstance(rows, list) and len(rows) == iteration >= 0
+            and all(isinstance(r, dict) for r in rows) and isinstance(learner, dict)
+            and (ckpt.get("trajectory") is None or isinstance(ckpt["trajectory"], dict))):
+        return False
+    net, random = learner.get("net"), learner.get("random")
+    kinds = {"bit_generator": str, "keys": torch.Tensor, "pos": int, "has_gauss": int, "cached_gaussian": float}
+    return (isinstance(net, dict) and all(isinstance(v, torch.Tensor) for v in net.values())
+            and isinstance(learner.get("d"), int) and isinstance(random, dict)
+            and all(isinstance(random.get(k), kind) for k, kind in kinds.items()) and random["keys"].shape == (624,))
+
+
 def load_policy(path) -> Policy:
     """The policy in a checkpoint (``checkpoint.pt`` or its run directory)."""
     path = Path(path)
@@ -132,5 +192,5 @@ def load_policy(path) -> Policy:
         path = path / rundir.CHECKPOINT
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint not found: {path}")
-    ckpt = rundir.read_checkpoint(path)
+    ckpt = load_checkpoint(path)
     return Policy(ckpt["config"], ckpt["learner"]["net"], d=ckpt["learner"]["d"])

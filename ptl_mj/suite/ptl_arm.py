@@ -34,6 +34,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
+import os
 
 import numpy as np
 from dm_control.rl import control
@@ -44,7 +45,7 @@ from dm_env import specs
 from ptl_mj.physics import arm, names
 from ptl_mj.suite.evaluation import Evaluation
 from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
-from ptl_mj.suite.phased import STAIRCASES, PhaseSchedule, mean_error, precise_trajectory
+from ptl_mj.suite.phased import STAIRCASES, PhaseSchedule, geometric_rule, mean_error, precise_trajectory
 
 SUITE = containers.TaggedTasks()
 
@@ -62,6 +63,81 @@ READINGS = {  # task keyword: its allowed values, the literal reading (the defau
     "error_signal": ("target", "region"),  # the learner's error: θ_T − θ_R, or the distance to the band [θ, θ_T]
     "sensor_count": SensorNoise.COUNTS,  # eq. 28-29: centred or raw Poisson count
 }
+BYTES_PER_STEP = 640  # memory per step at most: an episode, its recording (300 B measured), the checkpoint's copy
+
+
+class TaskArgumentError(ValueError):
+    """A task keyword argument that cannot be used. ``keywords`` names it (or the few that together
+    cannot be used), ``keyword`` the first; the message starts with it, ``reason`` is the rest."""
+
+    def __init__(self, keywords: str | tuple[str, ...], message: str):
+        self.keywords = (keywords,) if isinstance(keywords, str) else tuple(keywords)
+        self.keyword, self.reason = self.keywords[0], message
+        prefix = ", ".join(self.keywords)
+        super().__init__(message if message.startswith(self.keyword) else f"{prefix}: {message}")
+
+
+def _argument(keywords, build, *args, **kwargs):
+    """``build(*args, **kwargs)``; a ``TypeError``, ``ValueError`` or overflow from it becomes a
+    :class:`TaskArgumentError` naming ``keywords``."""
+    try:
+        return build(*args, **kwargs)
+    except TaskArgumentError:
+        raise
+    except (TypeError, ValueError) as err:
+        raise TaskArgumentError(keywords, str(err)) from None
+    except ArithmeticError as err:
+        raise TaskArgumentError(keywords, f"the values overflow ({err})") from None
+
+
+def available_memory() -> int | None:
+    """Bytes of memory this process can still allocate, as far as the OS says (Linux: MemAvailable,
+    within the cgroup's limit); None if unknown."""
+    found = []
+    try:
+        with open("/proc/meminfo") as f:
+            found += [int(line.split()[1]) * 1024 for line in f if line.startswith("MemAvailable:")]
+    except (OSError, ValueError, IndexError):
+        try:
+            found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (ValueError, OSError, AttributeError):
+            pass
+    try:
+        with open("/sys/fs/cgroup/memory.max") as f:
+            limit = f.read().strip()
+        with open("/sys/fs/cgroup/memory.current") as f:
+            used = int(f.read().strip())
+        if limit != "max":
+            found.append(max(int(limit) - used, 0))
+    except (OSError, ValueError):
+        pass
+    return min(found) if found else None
+
+
+def _size(n: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n / 1e3:.3g} kB"
+
+
+def episode_steps(duration, timestep: float = TIMESTEP) -> int:
+    """T = duration / timestep, checked: a positive, whole number of steps, whose episode fits in
+    memory (:data:`BYTES_PER_STEP` per step; refused before anything is allocated)."""
+    if isinstance(duration, bool) or not (isinstance(duration, (int, float)) and math.isfinite(duration)
+                                          and duration > 0):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    steps = duration / timestep
+    if math.isfinite(steps) and abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+        raise ValueError(f"duration {duration} s is not a whole number of {timestep} s steps")
+    if steps < 0.5:
+        raise ValueError(f"duration {duration} s is shorter than one step of {timestep} s")
+    needed, available = steps * BYTES_PER_STEP, available_memory()
+    if not math.isfinite(steps) or (available is not None and needed > available):
+        have = f"; {_size(available)} is available" if available is not None else ""
+        raise ValueError(f"duration {duration:g} s is T = {steps:,.0f} steps, and an episode that long needs "
+                         f"about {_size(needed)} of memory{have}")
+    return int(round(steps))
 
 
 _OBSERVATION_SIZES = (("joint_angles", 2), ("joint_velocities", 2), ("target", 2), ("target_velocity", 2),
@@ -124,10 +200,25 @@ class Physics(arm.Physics):
 
 class Environment(control.Environment):
     """dm_control's ``Environment`` with the task's reward spec ((4, 2) evaluations; the base
-    class always reports a scalar reward)."""
+    class always reports a scalar reward), which says so when used after ``physics.free()``."""
 
     def reward_spec(self):
         return self.task.reward_spec()
+
+    def reset(self):
+        self._require_physics()
+        return super().reset()
+
+    def step(self, action):
+        self._require_physics()
+        return super().step(action)
+
+    def _require_physics(self):
+        try:
+            self.physics.data
+        except AttributeError:
+            raise RuntimeError("this environment's physics was freed (physics.free()); load a new "
+                               "environment with ptl_mj.suite.load") from None
 
 
 def check_in_range(theta, joint_range, what) -> None:
@@ -142,15 +233,22 @@ def _resolve_goal(physics: Physics, goal, goal_joint_angles) -> np.ndarray:
     if goal_joint_angles is not None:
         if goal is not None and goal is not GOAL:
             raise TypeError("give either goal (hand position, m) or goal_joint_angles (rad), not both")
-        theta = np.asarray(goal_joint_angles, float)
+        try:
+            theta = np.asarray(goal_joint_angles, float)
+        except (TypeError, ValueError):
+            theta = np.empty(0)
         if theta.shape != (2,) or not np.isfinite(theta).all():
-            raise ValueError(f"goal_joint_angles needs 2 finite values in rad, got {goal_joint_angles!r}")
-        check_in_range(theta, physics.joint_range(), "goal_joint_angles")
+            raise TaskArgumentError("goal_joint_angles", f"goal_joint_angles needs 2 finite values in rad, "
+                                                         f"got {goal_joint_angles!r}")
+        _argument("goal_joint_angles", check_in_range, theta, physics.joint_range(), "goal_joint_angles")
         return theta
-    hand = np.asarray(GOAL if goal is None else goal, float)
+    try:
+        hand = np.asarray(GOAL if goal is None else goal, float)
+    except (TypeError, ValueError):
+        hand = np.empty(0)
     if hand.shape != (2,) or not np.isfinite(hand).all():
-        raise ValueError(f"goal needs 2 finite values (x, z) in m, got {goal!r}")
-    return physics.inverse_kinematics(hand)
+        raise TaskArgumentError("goal", f"goal needs 2 finite values (x, z) in m, got {goal!r}")
+    return _argument("goal", physics.inverse_kinematics, hand)
 
 
 _E = Evaluation()  # the evaluation's defaults (eq. 20-21), their one home is the dataclass
@@ -164,11 +262,16 @@ def _make(start, kw: dict) -> Environment:
         if fixed in env_kwargs:
             raise TypeError(f"environment_kwargs: {fixed!r} is fixed by the task (1 ms steps, "
                             f"T = duration / 1 ms); set the task's duration instead")
+    _argument("duration", episode_steps, kw["duration"])  # before anything is allocated
+    evaluation = {name: kw.pop(name) for name in ("p", "m", "k", "e0", "kappa")}
+    for name, value in evaluation.items():
+        _argument(name, Evaluation, **{name: value})
+    changed = tuple(name for name, value in evaluation.items() if value != getattr(_E, name)) or tuple(evaluation)
+    evaluation = _argument(changed, Evaluation, **evaluation)  # together: E_max = p·exp(m·e0²) + k must be finite
     physics = arm.load_physics(cls=Physics)
     try:
         check_in_range(np.asarray(start, float), physics.joint_range(), "start")
         goal = _resolve_goal(physics, kw.pop("goal"), kw.pop("goal_joint_angles"))
-        evaluation = Evaluation(**{name: kw.pop(name) for name in ("p", "m", "k", "e0", "kappa")})
         if physics.timestep() != TIMESTEP:
             raise ValueError(f"the model's timestep is {physics.timestep()} s; ptl_arm's tasks and configs "
                              f"count steps of TIMESTEP = {TIMESTEP} s")
@@ -214,6 +317,14 @@ def reach_unstable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=
     """Reach from θ = (1.0, 0.2) rad at rest with muscles at minimum activation, where gravity
     accelerates the arm (paper Fig. 11). Keyword arguments as :func:`reach_stable`'s."""
     return _make(_UNSTABLE_START, locals())
+
+
+def _phase_rule(value):
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return geometric_rule(value)
+    if not callable(value):
+        raise ValueError(f"phase_rule must be a factor in (0, 1) or a callable D(d), got {value!r}")
+    return value
 
 
 def _sensor(value, count="centred"):
@@ -277,30 +388,27 @@ class Reach(base.Task):
         for key, value in (("staircase", staircase), ("progress_error", progress_error),
                            ("error_signal", error_signal), ("sensor_count", sensor_count)):
             if value not in READINGS[key]:
-                raise ValueError(f"{key} must be one of {', '.join(map(repr, READINGS[key]))}, got {value!r}")
+                raise TaskArgumentError(key, f"{key} must be one of {', '.join(map(repr, READINGS[key]))}, "
+                                             f"got {value!r}")
         if error_signal == "region" and not phased:
-            raise ValueError("error_signal='region' needs phased targets (phased=True): with d = 1 the "
-                             "region between θ and θ_T is empty")
+            raise TaskArgumentError("error_signal", "error_signal='region' needs phased targets (phased=True): "
+                                    "with d = 1 the region between θ and θ_T is empty")
         self.readings = {"staircase": staircase, "progress_error": progress_error,
                          "error_signal": error_signal, "sensor_count": sensor_count}
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-            raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
-        steps = duration / timestep
-        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
-            raise ValueError(f"duration {duration} s is not a whole number of {timestep} s steps")
-        self.steps = int(round(steps))
+        self.steps = _argument("duration", episode_steps, duration, timestep)
         self.timestep = float(timestep)
         self.start = np.asarray(start, float)
         self.goal = np.asarray(goal, float)
-        self.precise = precise_trajectory(self.start, self.goal, self.steps)
-        self.schedule = PhaseSchedule(self.precise, initial_d=initial_d, rule=phase_rule, phased=phased,
-                                      staircase=staircase)
         self.evaluation = evaluation
-        self.sensor_noise = _sensor(sensor_noise, sensor_count)
-        self.execution_noise = _execution(execution_noise)
+        self.sensor_noise = _argument("sensor_noise", _sensor, sensor_noise, sensor_count)
+        self.execution_noise = _argument("execution_noise", _execution, execution_noise)
+        rule = _argument("phase_rule", _phase_rule, phase_rule)
+        self.precise = precise_trajectory(self.start, self.goal, self.steps)
+        self.schedule = _argument("initial_d", PhaseSchedule, self.precise, initial_d=initial_d, rule=rule,
+                                  phased=phased, staircase=staircase)
         self._velocity = (self.goal - self.start) / duration
         self._metrics = None
-        super().__init__(random=random)
+        _argument("random", super().__init__, random=random)
 
     # -- the schedule
     @property
@@ -356,7 +464,10 @@ class Reach(base.Task):
         self._record(physics)
 
     def before_step(self, action, physics):
-        u = np.asarray(action, dtype=np.float64)
+        u = np.asarray(action)
+        if u.dtype.kind not in "biuf":
+            raise ValueError(f"action must be 4 real excitations, got {u.dtype} values: {action!r}")
+        u = u.astype(np.float64)
         if u.shape != (4,):
             raise ValueError(f"action needs 4 excitations (one per muscle), got shape {u.shape}")
         if np.isnan(u).any():

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure  # no pyplot: no global backend to pick, nothing kept open
 
-from ptl_mj.files import atomic_output, parse_toml, read_text
+from ptl_mj.files import OutputError, atomic_output, parse_toml, read_text
 from ptl_mj.learn import config as configs
 from ptl_mj.physics.arm import load_physics
 from ptl_mj.physics.names import MUSCLES
@@ -178,7 +178,10 @@ def _save(fig, path: Path) -> Path:
 def make_figures(paths, out) -> list[Path]:
     out = Path(out)
     runs = find_runs(paths)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"cannot write to --out {out}: {err.strerror or err}") from None
     groups: dict[str, list[Run]] = {}
     for r in runs:
         groups.setdefault(r.name, []).append(r)
@@ -217,9 +220,12 @@ def main(argv=None) -> int:
     try:
         for path in make_figures(args.runs, args.out):
             print(path)
-    except (FileNotFoundError, ValueError) as err:
+    except (FileNotFoundError, ValueError, OutputError) as err:  # bad input: a run, a file, --out
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # the machine: a full disk
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     return 0
 
 

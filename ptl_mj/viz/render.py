@@ -99,9 +99,20 @@ def render(sources, out, preset="default", poster=None, poster_at: float | None 
         still = stack.enter_context(atomic_output(poster, (".png",))) if poster else None
         runs = [s if isinstance(s, tuple) else load_source(s) for s in sources]
         runs = [(traj, label) for (traj, _), label in zip(runs, labels)] + runs[len(labels):]
+        _check_poster_at(poster_at, runs)
         stats = _draw(runs, out_tmp, preset, still, poster_at, progress)
     stats["wall_s"] = time.perf_counter() - start
     return stats
+
+
+def _check_poster_at(poster_at, runs) -> None:
+    """A poster time must lie within the motion (the runs' first to last sample)."""
+    if poster_at is None:
+        return
+    times = [np.asarray(traj["t"], float) for traj, _ in runs]
+    start, end = min(t[0] for t in times), max(t[-1] for t in times)
+    if not start <= poster_at <= end:
+        raise ValueError(f"--poster-at {poster_at:g} s lies outside the motion, {start:g} to {end:g} s")
 
 
 def _draw(runs, out, preset, still, poster_at, progress) -> dict:

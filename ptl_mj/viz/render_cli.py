@@ -54,8 +54,9 @@ def main(argv=None) -> None:
     try:
         stats = render(sources, args.out, preset, poster=args.poster, poster_at=args.poster_at,
                        labels=args.label, progress=not args.quiet)
-    except KeyboardInterrupt:
-        sys.exit("render: interrupted; nothing written")
+    except KeyboardInterrupt:  # as python -m ptl_mj.train: 130, the shell's code for Ctrl-C
+        print("render: interrupted; nothing written", file=sys.stderr)
+        sys.exit(130)
     except (OSError, ValueError, RuntimeError, ArithmeticError) as err:
         sys.exit(f"render: error: {err}")
     size = Path(args.out).stat().st_size
