@@ -65,6 +65,8 @@ def test_every_import_goes_down_the_layers():
                 other = LAYERS.get(unit, TOOLS)
                 if unit in ("__init__", own) or rank == TOOLS or other < rank or other == rank == 0:
                     continue
+                if module == "ptl_mj.__init__" and target == "ptl_mj.viz" and names == ["gl"]:
+                    continue  # the one documented import-time side effect: the GL backend (viz/gl.py)
                 wrong.append(f"{module}:{line} imports ptl_mj.{unit} (layer {other}, its own {rank})")
     assert not wrong, "\n".join(wrong)
 

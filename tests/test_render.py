@@ -148,7 +148,7 @@ def test_output_under_a_file_is_a_clear_error(trajectories, tmp_path):
     blocker = tmp_path / "notes.txt"
     blocker.write_text("a file, not a directory")
     done = _cli(trajectories["flex"][0], "--out", blocker / "motion.mp4")
-    assert done.returncode == 1 and "cannot write" in done.stderr and "not a directory" in done.stderr
+    assert done.returncode == 2 and "cannot write" in done.stderr and "not a directory" in done.stderr
     assert _clean(done.stderr), done.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
 

@@ -10,8 +10,8 @@ k/fps. Presets (``render/*.toml``) set camera, size, fps and overlays.
 Rendering is off screen with OSMesa (``MUJOCO_GL=osmesa`` unless another backend is chosen);
 MP4 (H.264) or GIF through mediapy and ffmpeg (``imageio-ffmpeg``'s when none is on the PATH).
 Each output is written to a temporary file beside it and renamed when complete: a failed render
-leaves no partial file. Bad input is one ``render: error: ...`` line (exit status 1; usage
-errors exit 2).
+leaves no partial file. Bad input (a source, a value, an output path) is one ``error: ...`` line
+and exit status 2; a failure of the machine (no OpenGL, a full disk) exit status 1.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ptl_mj import files
 from ptl_mj.viz import gl, presets
 from ptl_mj.viz.render import render  # imports no MuJoCo: the backend is still open to choose
 
@@ -57,8 +58,12 @@ def main(argv=None) -> None:
     except KeyboardInterrupt:  # as python -m ptl_mj.train: 130, the shell's code for Ctrl-C
         print("render: interrupted; nothing written", file=sys.stderr)
         sys.exit(130)
-    except (OSError, ValueError, RuntimeError, ArithmeticError) as err:
-        sys.exit(f"render: error: {err}")
+    except (ValueError, FileNotFoundError, files.OutputError) as err:  # bad input: a source, a value, a path
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+    except (OSError, RuntimeError, ArithmeticError) as err:  # the machine: no OpenGL, a full disk, ...
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(1)
     size = Path(args.out).stat().st_size
     print(f"wrote {args.out} ({size / 1024:.0f} KiB): {stats['frames']} frames, {stats['width']}x{stats['height']}, "
           f"{stats['fps']:g} fps, {stats['motion_s']:g} s of motion, rendered in {stats['wall_s']:.1f} s"
