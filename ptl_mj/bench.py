@@ -1,7 +1,17 @@
-"""Benchmarks: ``python -m ptl_mj.bench step|env|train|render``.
+"""Benchmarks: ``python -m ptl_mj.bench step|env|train|render|gym|sweep``.
 
-``train``: learner steps per second and peak memory of a short run of ``ptl_noise`` (paper-scale
-T = 10,000 steps per iteration); the last line is JSON ``{"steps_per_s": ..., "peak_rss_mb": ...}``.
+``sweep``: runs per minute of a small sweep (8 runs of K = 20, T = 10,000) one at a time, on
+threads and on Ray, and Ray's start-up (:func:`ptl_mj.learn.ray_backend.benchmark`); the last line
+is JSON ``{"sequential_runs_per_min": ..., "threads_runs_per_min": ..., "ray_runs_per_min": ...,
+"ray_startup_s": ...}``.
+
+``train``: learner steps per second of ``ptl_noise`` (paper-scale T = 10,000 steps per
+iteration; by default 5 runs of 20 iterations after a warm-up): best and median of the wall
+clock, and per second of CPU time (steady on a shared machine); where a step's CPU time goes
+(MuJoCo step, muscle callbacks, task, network forward, backward + update, and what train()
+does outside the compiled loop; µs and share, measured between the runs); peak memory. The last
+line is JSON ``{"steps_per_s": ..., "steps_per_s_median": ..., "cpu_steps_per_s": ...,
+"loop_steps_per_s": ..., "peak_rss_mb": ..., "breakdown_us": {...}}``.
 
 ``step``: µs per ``mj_step`` of the muscle arm and of the same model with plain motors on the
 same tendons (made by editing the MjSpec), measured interleaved in one run; the last line is
@@ -109,47 +119,169 @@ def bench_env(steps: int, repeats: int) -> dict:
     return result
 
 
-def bench_train(steps: int, config: str = "ptl_noise") -> dict:
-    """Learner steps per second on ``config`` (iterations of T = 10,000 steps, at least one) and
-    the process's peak resident memory; also the per-update cost of the compiled TD step against
-    torch autograd on the same network, which is why the learner uses the former."""
+def _us_per(fn, n: int) -> float:
+    """µs of this thread's CPU time per unit of ``fn()`` (``n`` units): steady on a shared machine."""
+    t0 = time.thread_time()
+    fn()
+    return (time.thread_time() - t0) / n * 1e6
+
+
+def step_breakdown(learner, motor, rounds: int = 3) -> dict:
+    """µs of CPU time per learner step of each part, the best of ``rounds``, measured on
+    ``learner`` (one ``T``-step episode each):
+    the whole compiled loop and the loop without the arm's step and the TD step (what remains is
+    the task: target, evaluation, noise, state, excitation); then, on one more learning episode's
+    excitations and states replayed, the bare physics step of the muscle arm and of ``motor`` (the
+    same arm with motors, :func:`motor_model`), whose difference is the muscle callbacks, and the
+    network's forward pass and TD step."""
+    from ptl_mj.learn import episode
+    from ptl_mj.learn.learner import state_vector
+    from ptl_mj.learn.qnet import forward_each, td_steps
+
+    task, physics, up = learner.task, learner.physics, learner.update
+    T = task.steps
+
+    def loop(parts, record=False):
+        learner.env.reset()
+        s = state_vector(*task.observed(), learner.scales)
+        up.q_next[:] = up.q(s)  # what the excitation is formed from when the TD step is left out
+        u = up.excitation(up.q_next)
+        t0 = time.thread_time()
+        status, _, _, rec = learner.compiled.run(s, u, record=record, parts=parts)
+        dt = (time.thread_time() - t0) / T * 1e6
+        if status != episode.OK:
+            raise RuntimeError(f"the benchmark episode failed (status {status})")
+        return rec if record else dt
+
+    def physics_steps(reset, model, data, controls):
+        reset()
+        return _us_per(lambda: episode.physics_steps(model, data, controls), len(controls))
+
+    def network(params):
+        work, q_next, evaluation = np.zeros_like(up.work), np.zeros(8), np.full(8, 0.05)
+        return (_us_per(lambda: forward_each(params, up.layout, states, work, up.code), len(states)),
+                _us_per(lambda: td_steps(params, up.layout, states, evaluation, up.gamma, up.lr, up.code,
+                                         work, q_next), len(states) - 1))
+
+    out = {key: [] for key in ("task", "loop", "mujoco_step", "motor_step", "forward", "td_step")}
+    motor_data = mujoco.MjData(motor)
+    for _ in range(rounds):
+        out["task"].append(loop(0))
+        out["loop"].append(loop(episode.ALL))
+        excitation = loop(episode.ALL, record=True)[0]  # a learning episode's excitations and states,
+        ep = task.episode  # replayed below without the rest of the loop
+        states = np.stack([state_vector(a, w, g, gv, learner.scales) for a, w, g, gv in
+                           zip(ep.theta, ep.theta_dot, ep.target, ep.target_velocity)])
+        controls = np.zeros((T, physics.model.nu))
+        controls[:, physics.ids.muscles] = excitation[1:]
+        out["mujoco_step"].append(physics_steps(physics.reset, physics.model.ptr, physics.data.ptr, controls))
+        out["motor_step"].append(physics_steps(lambda: mujoco.mj_resetData(motor, motor_data), motor, motor_data,
+                                               controls))
+        forward_us, td_us = network(up.params.copy())  # on a copy: the learner is left alone
+        out["forward"].append(forward_us)
+        out["td_step"].append(td_us)
+    return {key: min(values) for key, values in out.items()}
+
+
+def _torch_update_us(learner, n: int = 300) -> float:
+    """CPU µs per TD update by torch autograd (the reference, :func:`ptl_mj.learn.qnet.td_update`)
+    on a copy of ``learner``'s network: why the learner runs the compiled twin."""
+    import copy
+
+    from ptl_mj.learn.qnet import td_update
+
+    net, rng = copy.deepcopy(learner.net), np.random.default_rng(0)
+    s, s1 = rng.normal(size=(2, len(learner.scales))) * 0.5
+    e = np.full(8, 0.05)
+    td_update(net, s, s1, e)
+    return _us_per(lambda: [td_update(net, s, s1, e) for _ in range(n)], n)
+
+
+def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise") -> dict:
+    """Learner steps per second on ``config``, ``repeats`` training runs of ``steps`` steps each
+    (whole iterations of T steps, at least one) after a warm-up run that compiles everything:
+    best and median of the wall-clock rate, and the best per second of the thread's CPU time
+    (steady on a shared machine; it leaves out waiting for the disk and for a core). Interleaved
+    with the runs, the per-step breakdown in CPU time (:func:`step_breakdown`, best of the
+    repeats per part) on one more learner; and the process's peak resident memory."""
     import copy
     import resource
+    import statistics
     import tempfile
 
     from ptl_mj.learn import config as configs
     from ptl_mj.learn import train
-    from ptl_mj.learn.qnet import OnlineUpdate, QNetwork, td_update
+    from ptl_mj.learn.learner import Learner
 
     cfg = copy.deepcopy(configs.load(config))
     T = configs.steps(cfg)
     cfg["iterations"] = max(1, round(steps / T))
     cfg = configs.validate(cfg, name=cfg["name"])
-    warm = configs.validate({**cfg, "iterations": 1, "task": {**cfg["task"], "duration": 0.1}}, name="warm-up")
-    with tempfile.TemporaryDirectory() as out:
-        train.train(warm, Path(out) / "warm-up", progress=False)  # JIT caches, imports
-        start = time.perf_counter()
-        rows = train.train(cfg, Path(out) / "run", progress=False)
-        wall = time.perf_counter() - start
     n = cfg["iterations"] * T
-    net = QNetwork(configs.qnet_config(cfg))
-    update, rng = OnlineUpdate(net), np.random.default_rng(0)
-    s, s1, e = rng.normal(size=8), rng.normal(size=8), np.full((4, 2), 0.05)
-    update.step(s, s1, e)
-    t0 = time.perf_counter()
-    for _ in range(5000):
-        update.step(s, s1, e)
-    compiled_us = (time.perf_counter() - t0) / 5000 * 1e6
-    t0 = time.perf_counter()
-    for _ in range(500):
-        td_update(net, s, s1, e)
-    torch_us = (time.perf_counter() - t0) / 500 * 1e6
+    warm = configs.validate({**cfg, "iterations": 1, "task": {**cfg["task"], "duration": 0.1}}, name="warm-up")
+    motor = motor_model()
+    learner = Learner(cfg)
+    rates, cpu_rates, parts = [], [], []
+    try:
+        with tempfile.TemporaryDirectory() as out:
+            train.train(warm, Path(out) / "warm-up", progress=False)  # JIT caches, imports
+            step_breakdown(learner, motor)
+            for r in range(repeats):
+                start, cpu = time.perf_counter(), time.thread_time()
+                rows = train.train(cfg, Path(out) / f"run-{r}", progress=False)
+                rates.append(n / (time.perf_counter() - start))
+                cpu_rates.append(n / (time.thread_time() - cpu))
+                parts.append(step_breakdown(learner, motor))
+                print(f"  repeat {r + 1}/{repeats}: {cfg['iterations']} iterations x {T} steps, "
+                      f"{rates[-1]:,.0f} steps/s ({cpu_rates[-1]:,.0f} per CPU second; last error "
+                      f"{rows[-1]['mean_hand_error_cm']:.2f} cm)", flush=True)
+        torch_us = _torch_update_us(learner)
+    finally:
+        learner.close()
+    best = {key: min(p[key] for p in parts) for key in parts[0]}
+    step_us = 1e6 / max(cpu_rates)
+    breakdown = {
+        "step": step_us,  # CPU time; the wall clock adds waiting for the disk and for the CPU
+        "wall_step": 1e6 / max(rates),
+        "mujoco_step": best["mujoco_step"],
+        "muscle_callbacks": best["mujoco_step"] - best["motor_step"],
+        "task": best["task"],
+        "forward": 2 * best["forward"],  # Q(s') and Q(s)
+        "backward_update": best["td_step"] - 2 * best["forward"],
+        "outside_loop": step_us - best["loop"],  # per iteration: reset, metrics, files; per run: load, trajectory
+        "loop": best["loop"],
+    }
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"  {cfg['iterations']} iterations x {T} steps in {wall:.1f} s (last error "
-          f"{rows[-1]['mean_hand_error_cm']:.2f} cm); TD update: compiled {compiled_us:.1f} us, "
-          f"torch autograd {torch_us:.1f} us", flush=True)
-    return {"steps_per_s": round(n / wall, 1), "peak_rss_mb": round(peak_mb, 1),
-            "compiled_update_us": round(compiled_us, 2), "torch_update_us": round(torch_us, 2)}
+    return {"steps_per_s": round(max(rates), 1), "steps_per_s_median": round(statistics.median(rates), 1),
+            "cpu_steps_per_s": round(max(cpu_rates), 1), "loop_steps_per_s": round(1e6 / best["loop"], 1),
+            "repeats": repeats, "steps": n, "peak_rss_mb": round(peak_mb, 1), "torch_update_us": round(torch_us, 1),
+            "breakdown_us": {key: round(value, 3) for key, value in breakdown.items()}}
+
+
+BREAKDOWN_ROWS = (  # (key, label, indent): the table bench train prints
+    ("mujoco_step", "MuJoCo step (mj_step2 + mj_step1)", 0),
+    ("muscle_callbacks", "of which muscle callbacks", 1),
+    ("task", "task (target, evaluation, noise, state)", 0),
+    ("forward", "network forward (Q(s'), Q(s))", 0),
+    ("backward_update", "network backward + update (fused)", 0),
+    ("outside_loop", "outside the loop (reset, metrics, files)", 0),
+)
+
+
+def breakdown_table(result: dict) -> str:
+    """The breakdown as lines of µs (CPU time) and share of the step."""
+    b = result["breakdown_us"]
+    step = b["step"]
+    lines = [f"  {'part (CPU time per step)':<44}{'us':>7}{'share':>8}"]
+    for key, label, indent in BREAKDOWN_ROWS:
+        lines.append(f"  {'  ' * indent + label:<44}{b[key]:7.2f}{b[key] / step:8.1%}")
+    parts = sum(b[key] for key, _, indent in BREAKDOWN_ROWS if not indent)
+    lines.append(f"  {'rest (loop glue; parts timed apart)':<44}{step - parts:7.2f}{(step - parts) / step:8.1%}")
+    lines.append(f"  {'learner step (best run)':<44}{step:7.2f}{1:8.1%}")
+    lines.append(f"  {'  of which the compiled loop':<44}{b['loop']:7.2f}{b['loop'] / step:8.1%}")
+    lines.append(f"  {'wall clock per step (best run)':<44}{b['wall_step']:7.2f}  (+ waiting for the disk, a core)")
+    lines.append(f"  {'(TD update by torch autograd, the reference)':<44}{result['torch_update_us']:7.1f}")
+    return "\n".join(lines)
 
 
 def bench_runs(runs: int, steps: int, threads: int, config: str = "ptl_noise") -> dict:
@@ -163,7 +295,8 @@ def bench_runs(runs: int, steps: int, threads: int, config: str = "ptl_noise") -
     base = configs.load(config)
     T = configs.steps(base)
     iterations = max(1, round(steps / T))
-    exp = {"name": "bench", "configs": [config], "seeds": list(range(runs)), "single": [], "threads": threads}
+    exp = {"name": "bench", "configs": [config], "seeds": list(range(runs)), "single": [], "threads": threads,
+           "overrides": {}, "grid": {}, "search": None, "checkpoint_every": None}  # as experiment.load makes it
     overrides = {"iterations": iterations}
     warm = {"iterations": 1, "task": {"duration": 0.1}}
     result = {}
@@ -179,6 +312,31 @@ def bench_runs(runs: int, steps: int, threads: int, config: str = "ptl_noise") -
     return result
 
 
+def bench_render(seconds: float = 10.0, preset="default") -> dict:
+    """Render a hand-made ``seconds`` s motion (:mod:`ptl_mj.control.open_loop`) to a scratch MP4; time it.
+
+    ``frames_per_s`` counts everything from opening the output to the finished file (GL context,
+    drawing, overlays, encoding: :func:`ptl_mj.viz.render.render`); the rollout that makes the
+    motion is not timed.
+    """
+    import tempfile
+
+    from ptl_mj.control.open_loop import trajectory
+    from ptl_mj.viz import presets
+    from ptl_mj.viz.render import render
+
+    preset = preset if isinstance(preset, presets.Preset) else presets.load(preset)
+    traj = trajectory(duration=seconds)
+    with tempfile.TemporaryDirectory(prefix="ptl_mj_bench_") as scratch:
+        out = Path(scratch) / "bench.mp4"
+        stats = render([(traj, "open loop")], out, preset, progress=False)
+        size = out.stat().st_size
+    return {"frames_per_s": round(stats["frames"] / stats["wall_s"], 2), "frames": stats["frames"],
+            "wall_s": round(stats["wall_s"], 2), "motion_s": seconds, "fps": preset.fps,
+            "size": f"{stats['width']}x{stats['height']}", "preset": preset.name, "mp4_bytes": size,
+            "gl": os.environ.get("MUJOCO_GL", "auto")}
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.bench", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -191,25 +349,37 @@ def main(argv=None) -> None:
     env_cmd = sub.add_parser("env", help="µs per env.step of the ptl_arm task vs per bare physics step")
     env_cmd.add_argument("--steps", type=int, default=5000, help="steps per timing (default 5000)")
     env_cmd.add_argument("--repeats", type=int, default=5, help="interleaved repeats; the best is kept (default 5)")
-    train_cmd = sub.add_parser("train", help="learner steps per second and peak memory")
-    train_cmd.add_argument("--steps", type=int, default=20000, help="learner steps, rounded to whole "
-                           "iterations (default 20000)")
+    train_cmd = sub.add_parser("train", help="learner steps per second, where a step's time goes, peak memory")
+    train_cmd.add_argument("--steps", type=int, default=200_000, help="learner steps per timed run, rounded to "
+                           "whole iterations (default 200000: 20 iterations of T = 10,000)")
+    train_cmd.add_argument("--repeats", type=int, default=5, help="timed runs; best and median are reported "
+                           "(default 5)")
     train_cmd.add_argument("--config", default="ptl_noise", help="config to time (default ptl_noise)")
     train_cmd.add_argument("--runs", type=int, help="time RUNS runs trained together (batched, on --threads "
                            "threads) against one after another")
     train_cmd.add_argument("--threads", type=int, default=os.cpu_count() or 1,
                            help="threads for --runs (default: the CPU count)")
-    train_cmd.set_defaults(repeats=1)
     render_cmd = sub.add_parser("render", help="frames per second of an off-screen video")
     render_cmd.add_argument("--seconds", type=float, default=10.0, help="length of the motion (default 10)")
     render_cmd.add_argument("--preset", default="default", help="render preset name or .toml (default default)")
+    sub.add_parser("gym", help="steps/s of the Gymnasium env vs dm_control env.step vs bare mj_step "
+                   "(ptl_mj.gym.bench)", add_help=False)
+    sub.add_parser("sweep", help="runs/minute of a sweep: one at a time, on threads, on Ray "
+                   "(ptl_mj.learn.ray_backend)", add_help=False)
+    args, rest = parser.parse_known_args(argv)
+    if args.what == "sweep":  # the ray extra: its own module and options
+        from ptl_mj.learn import ray_backend
+
+        return ray_backend.bench_main(rest)
+    if args.what == "gym":  # the gym extra: its own module and options
+        from ptl_mj.gym import bench as gym_bench
+
+        return gym_bench.main(rest)
     args = parser.parse_args(argv)
     if args.what == "render":
         if not args.seconds > 0:
             parser.error("--seconds must be positive")
-        from ptl_mj.viz.render import benchmark
-
-        result = benchmark(args.seconds, args.preset)
+        result = bench_render(args.seconds, args.preset)
         print(f"render: {result['frames']} frames ({result['size']}, preset {result['preset']}) in "
               f"{result['wall_s']:.1f} s: {result['frames_per_s']:.1f} frames/s")
         print(json.dumps(result))
@@ -225,10 +395,15 @@ def main(argv=None) -> None:
                   f"{result['sequential_steps_per_s']:,.0f} steps/s   speedup: {result['speedup']:.2f}")
             print(json.dumps(result))
             return
-        result = bench_train(args.steps, args.config)
-        print(f"learner: {result['steps_per_s']:,.0f} steps/s   peak memory: {result['peak_rss_mb']:.0f} MB   "
-              f"5 M steps: {5e6 / result['steps_per_s'] / 60:.1f} min")
-        print(json.dumps({"steps_per_s": result["steps_per_s"], "peak_rss_mb": result["peak_rss_mb"]}))
+        if args.repeats <= 0:
+            parser.error("--repeats must be positive")
+        result = bench_train(args.steps, args.repeats, args.config)
+        print(breakdown_table(result))
+        print(f"learner: {result['steps_per_s']:,.0f} steps/s best, {result['steps_per_s_median']:,.0f} median "
+              f"of {result['repeats']}, {result['cpu_steps_per_s']:,.0f} per CPU second (the compiled loop "
+              f"alone {result['loop_steps_per_s']:,.0f})   "
+              f"peak memory: {result['peak_rss_mb']:.0f} MB   5 M steps: {5e6 / result['steps_per_s']:.0f} s")
+        print(json.dumps(result))
         return
     if args.steps <= 0 or args.repeats <= 0:
         parser.error("--steps and --repeats must be positive")

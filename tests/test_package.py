@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -63,9 +65,15 @@ def test_env_benchmark_prints_json():
 
 
 def test_train_benchmark_prints_json():
-    done = _run("ptl_mj.bench", "train", "--steps", "2000", "--config", "ptl")
+    done = _run("ptl_mj.bench", "train", "--steps", "2000", "--repeats", "2", "--config", "ptl")
     result = json.loads(done.stdout.strip().splitlines()[-1])
-    assert set(result) == {"steps_per_s", "peak_rss_mb"} and result["steps_per_s"] > 0
+    assert {"steps_per_s", "steps_per_s_median", "peak_rss_mb", "breakdown_us"} <= set(result)
+    assert result["steps_per_s"] >= result["steps_per_s_median"] > 0 and result["repeats"] == 2
+    assert {"step", "mujoco_step", "muscle_callbacks", "task", "forward", "backward_update",
+            "outside_loop"} <= set(result["breakdown_us"])
+    assert result["breakdown_us"]["step"] == pytest.approx(1e6 / result["cpu_steps_per_s"], rel=1e-3)
+    assert result["breakdown_us"]["wall_step"] == pytest.approx(1e6 / result["steps_per_s"], rel=1e-3)
+    assert "muscle callbacks" in done.stdout and "network forward" in done.stdout
     assert 0 < result["peak_rss_mb"] < 2048 and "Traceback" not in done.stderr
 
 

@@ -49,18 +49,36 @@ def test_eq18_preference_layer():
     assert preference([0.3, 0.3] * 4, 0.8, 0.2)[0] == pytest.approx(0.5)
 
 
-def test_compiled_update_equals_torch_autograd():
-    cfg = QNetConfig(hidden=(16, 12), lr=0.1)
+@pytest.mark.parametrize("inputs, hidden, activation", [(8, (16, 12), "tanh"), (10, (32, 32), "tanh"),
+                                                      (8, (7, 5, 9), "relu"), (10, (6,), "sigmoid")])
+def test_compiled_update_equals_torch_autograd(inputs, hidden, activation):
+    cfg = QNetConfig(inputs=inputs, hidden=hidden, activation=activation, lr=0.1)
     reference, twin = QNetwork(cfg, seed=3), QNetwork(cfg, seed=3)
     update = OnlineUpdate(twin)
     rng = np.random.default_rng(1)
     for _ in range(30):
-        s, s1, e = rng.normal(size=8), rng.normal(size=8), rng.uniform(0.01, 0.09, (4, 2))
+        s, s1, e = rng.normal(size=inputs), rng.normal(size=inputs), rng.uniform(0.01, 0.09, (4, 2))
         loss, q_next = td_update(reference, s, s1, e)
         assert update.step(s, s1, e) == pytest.approx(loss, abs=1e-12)
         np.testing.assert_allclose(update.q_next, q_next, atol=1e-12)
     for a, b in zip(reference.parameters(), twin.parameters()):
         np.testing.assert_allclose(a.detach().numpy(), b.detach().numpy(), atol=1e-12)
+
+
+def test_compiled_update_and_torch_share_one_parameter_buffer(tmp_path):
+    net = QNetwork(QNetConfig(), seed=0)
+    update = OnlineUpdate(net)
+    assert all(p.untyped_storage().data_ptr() == net.flat.untyped_storage().data_ptr() for p in net.parameters())
+    s = np.full(8, 0.1)
+    with torch.no_grad():
+        np.testing.assert_allclose(update.q(s), net(torch.as_tensor(s)).numpy(), atol=1e-14)
+    update.step(s, -s, np.full(8, 0.05))  # the kernel's step is the module's
+    with torch.no_grad():
+        np.testing.assert_allclose(update.q(s), net(torch.as_tensor(s)).numpy(), atol=1e-14)
+    torch.save(net.state_dict(), tmp_path / "net.pt")  # a checkpoint loads into a fresh network's buffer
+    fresh = QNetwork(QNetConfig(), seed=1)
+    fresh.load_state_dict(torch.load(tmp_path / "net.pt"))
+    np.testing.assert_array_equal(OnlineUpdate(fresh).q(s), update.q(s))
 
 
 @pytest.mark.parametrize("activation", ["tanh", "relu", "sigmoid"])
@@ -128,6 +146,25 @@ def test_fast_loop_is_step_for_step_identical_to_env_step(target_velocity_scale,
     finally:
         fast.close()
         slow.close()
+
+
+def test_the_loop_turns_mujocos_timers_off_only_while_it_runs():
+    import mujoco
+
+    from ptl_mj.learn import episode
+
+    run = learner.Learner(small(duration=0.05))
+    try:
+        m, d = run.physics.model.ptr, run.physics.data.ptr
+        step = mujoco.mjtTimer.mjTIMER_STEP
+        with episode.timers_off(), episode.timers_off():  # nested, as loops in several threads
+            mujoco.mj_step(m, d)
+            assert d.timer[step].duration == 0.0
+        run.iteration()
+        mujoco.mj_step(m, d)
+        assert d.timer[step].duration > 0.0  # the bindings' timer is back
+    finally:
+        run.close()
 
 
 def test_learning_happens_on_a_short_reach():

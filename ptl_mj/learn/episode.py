@@ -8,19 +8,22 @@ legacy step), the true error evaluated (eq. 20-21), sensor noise (eq. 28-29), on
 addresses in ``libmujoco`` (the library the Python bindings use, so the muscle callbacks are
 the same), reads ``mjData`` through the numpy views the bindings expose, and shares every
 numerical kernel with the Python path (:func:`ptl_mj.suite.evaluation.evaluate`,
-:func:`ptl_mj.physics.actuation.tendon_forces_at`, :func:`ptl_mj.learn.qnet.td_step`), so the two agree bit
-for bit (tested). The ghost target arm is not posed (it has no dynamics).
+:func:`ptl_mj.physics.actuation.tendon_forces_at`, :func:`ptl_mj.learn.qnet.td_step`), so the two
+agree bit for bit (tested). The ghost target arm is not posed (it has no dynamics), and MuJoCo's
+profiling timers are off while the loop runs (:func:`timers_off`).
 
 Why: the Python path costs ~70-90 µs per step, nearly all interpreter overhead; this loop
-about 20 µs. It runs without the GIL, so runs on separate arms train in parallel threads
-(:mod:`ptl_mj.learn.experiment`).
+about 8 µs (``python -m ptl_mj.bench train`` prints where they go). It runs without the GIL, so
+runs on separate arms train in parallel threads (:mod:`ptl_mj.learn.experiment`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import math
+import threading
 from pathlib import Path
 
 import mujoco
@@ -35,18 +38,52 @@ from ptl_mj.suite.evaluation import evaluate
 from ptl_mj.learn.qnet import td_step
 
 OK, MUSCLE_ERROR, NOT_FINITE, MUJOCO_WARNING = 0, 1, 2, 3
+PHYSICS, LEARNER = 1, 2  # the parts of a step that :meth:`CompiledEpisode.run` can leave out
+ALL = PHYSICS | LEARNER
 
 
 @functools.cache
-def mj_step_addresses() -> tuple[int, int]:
-    """Addresses of ``mj_step1`` and ``mj_step2`` in the ``libmujoco`` the bindings load (looked up
-    on first use, not at import)."""
+def _libmujoco() -> ctypes.CDLL:
+    """The ``libmujoco`` the bindings load (looked up on first use, not at import)."""
     here = Path(mujoco.__file__).parent
     candidates = sorted(here.glob("libmujoco.so*")) + sorted(here.glob("libmujoco*.dylib"))
     if not candidates:
         raise RuntimeError(f"libmujoco not found next to the mujoco package in {here}")
-    lib = ctypes.CDLL(str(candidates[0]))
+    return ctypes.CDLL(str(candidates[0]))
+
+
+@functools.cache
+def mj_step_addresses() -> tuple[int, int]:
+    """Addresses of ``mj_step1`` and ``mj_step2`` in the ``libmujoco`` the bindings load."""
+    lib = _libmujoco()
     return (ctypes.cast(lib.mj_step1, ctypes.c_void_p).value, ctypes.cast(lib.mj_step2, ctypes.c_void_p).value)
+
+
+_TIMERS = threading.Lock()
+_timers_off = {"loops": 0, "callback": None}
+
+
+@contextlib.contextmanager
+def timers_off():
+    """MuJoCo's per-stage timers (``mjData.timer``) off while compiled loops run. The Python
+    bindings install a C ``mjcb_time`` (not visible to ``mujoco.get_mjcb_time``) that reads the
+    clock twice for each of a step's ~15 stages, about 0.6 µs of the arm's ~4.3 µs step; the
+    learner reads none of it. ``mjcb_time`` is process-global, so loops in several threads are
+    counted and the last to finish restores it; only the timers of steps taken meanwhile
+    elsewhere in the process are lost, never a result."""
+    slot = ctypes.c_void_p.in_dll(_libmujoco(), "mjcb_time")
+    with _TIMERS:
+        if _timers_off["loops"] == 0:
+            _timers_off["callback"] = slot.value
+            slot.value = None
+        _timers_off["loops"] += 1
+    try:
+        yield
+    finally:
+        with _TIMERS:
+            _timers_off["loops"] -= 1
+            if _timers_off["loops"] == 0:
+                slot.value = _timers_off["callback"]
 
 
 @intrinsic
@@ -68,15 +105,18 @@ def _call(typingctx, fn, m, d):
 def _episode(step1, step2, mptr, dptr, qpos, qvel, ctrl, act, length, userdata, warnings,
              dyntype, dynprm, biasprm, actadr, qadr, dadr, muscles,
              target, target_velocity, band_low, band_high, sensor, execution, v, eval_params, scales,
-             weights, biases, outs, deltas, q_next, gamma, lr, code, u_max, u_min,
-             theta, theta_dot, s, u, record, rec_excitation, rec_activation, rec_force):
+             params, layout, work, q_next, gamma, lr, code, u_max, u_min,
+             theta, theta_dot, s, u, record, rec_excitation, rec_activation, rec_force, parts):
     """Steps 1..T after the task's reset (step 0); returns (status, step, Σu).
 
-    Tendon forces are computed once per state, when execution noise or the recording needs them."""
+    Tendon forces are computed once per state, when execution noise or the recording needs them.
+    ``parts`` (:data:`ALL` in training) leaves out the arm's step (no :data:`PHYSICS` bit) or the
+    TD step (no :data:`LEARNER` bit), so that a benchmark can time each part inside the loop."""
     steps = theta.shape[0] - 1
     noisy = execution.shape[0] > 0
     force_all = np.zeros(dyntype.shape[0])
     reward, s_next = np.zeros((4, 2)), np.zeros(scales.shape[0])
+    evaluation = reward.reshape(8)  # a view: evaluate() writes (4, 2), the TD step reads 8
     angle_err, velocity_err = np.zeros(2), np.zeros(2)
     warned = warnings.sum()
     total_u = 0.0
@@ -93,8 +133,9 @@ def _episode(step1, step2, mptr, dptr, qpos, qvel, ctrl, act, length, userdata, 
             ctrl[muscles[i]] = x
             if record:
                 rec_excitation[t + 1, i] = x
-        _call(step2, mptr, dptr)
-        _call(step1, mptr, dptr)
+        if parts & PHYSICS:
+            _call(step2, mptr, dptr)
+            _call(step1, mptr, dptr)
         if userdata[0] != 0.0:
             return MUSCLE_ERROR, t + 1, total_u
         if warnings.sum() != warned:
@@ -122,7 +163,8 @@ def _episode(step1, step2, mptr, dptr, qpos, qvel, ctrl, act, length, userdata, 
             s_next[6 + j] = (target[k, j] - a) * scales[6 + j]
             if scales.shape[0] == 10:
                 s_next[8 + j] = target_velocity[k, j] * scales[8 + j]
-        td_step(weights, biases, s, s_next, reward.reshape(8), gamma, lr, code, outs, deltas, q_next)
+        if parts & LEARNER:
+            td_step(params, layout, s, s_next, evaluation, gamma, lr, code, work, q_next)
         for i in range(4):
             inc, dec = q_next[2 * i], q_next[2 * i + 1]
             u[i] = (inc * u_max + dec * u_min) / (inc + dec)
@@ -133,6 +175,25 @@ def _episode(step1, step2, mptr, dptr, qpos, qvel, ctrl, act, length, userdata, 
         if record:
             _record(k, muscles, force_all, act, actadr, dynprm, rec_activation, rec_force)
     return OK, steps, total_u
+
+
+@numba.njit(cache=True, nogil=True)
+def _physics_steps(step1, step2, mptr, dptr, ctrl, controls):
+    for t in range(controls.shape[0]):
+        ctrl[:] = controls[t]
+        _call(step2, mptr, dptr)
+        _call(step1, mptr, dptr)
+
+
+def physics_steps(model, data, controls: np.ndarray) -> None:
+    """One of the loop's physics steps (``mj_step2`` + ``mj_step1``) per row of ``controls``
+    (``(n, nu)``, the row is ``data.ctrl`` for that step) on ``model``/``data`` (``mujoco.MjModel``/
+    ``MjData``), in compiled code as the episode takes them: for timing."""
+    controls = np.ascontiguousarray(controls, dtype=float)
+    if controls.ndim != 2 or controls.shape[1] != model.nu:
+        raise ValueError(f"controls must have shape (n, {model.nu}), got {controls.shape}")
+    with timers_off():
+        _physics_steps(*mj_step_addresses(), model._address, data._address, data.ctrl, controls)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -161,19 +222,21 @@ class CompiledEpisode:
         self._scales = np.asarray(scales, float)
         self._v = task.execution_noise.v if task.execution_noise else 0.0
 
-    def run(self, s0, u0, record=False):
+    def run(self, s0, u0, record=False, parts=ALL):
         """Steps 1..T after ``env.reset()``; returns (status, step, Σu, recordings or None): the
-        recordings are excitation, activation and tendon force, rows t = 0..T."""
+        recordings are excitation, activation and tendon force, rows t = 0..T. ``parts`` other than
+        :data:`ALL` is for timing only (the arm or the network then stands still)."""
         task, up = self.task, self.update
         steps = task.steps
         empty = np.zeros((0, 4))
         rec = tuple(np.zeros((steps + 1, 4)) for _ in range(3)) if record else (empty, empty, empty)
         ep = task.episode
-        status, step, total = _episode(
-            *self._static, ep.target, ep.target_velocity, ep.band_low, ep.band_high,
-            ep.sensor if ep.sensor is not None else empty,
-            ep.execution if ep.execution is not None else empty,
-            self._v, self._eval, self._scales, up.weights, up.biases, up.outs, up.deltas, up.q_next,
-            up.gamma, up.lr, up.code, up.u_max, up.u_min, ep.theta, ep.theta_dot,
-            np.array(s0, float), np.array(u0, float), record, *rec)
+        with timers_off():
+            status, step, total = _episode(
+                *self._static, ep.target, ep.target_velocity, ep.band_low, ep.band_high,
+                ep.sensor if ep.sensor is not None else empty,
+                ep.execution if ep.execution is not None else empty,
+                self._v, self._eval, self._scales, up.params, up.layout, up.work, up.q_next,
+                up.gamma, up.lr, up.code, up.u_max, up.u_min, ep.theta, ep.theta_dot,
+                np.array(s0, float), np.array(u0, float), record, *rec, int(parts))
         return status, step, total, (rec if record else None)

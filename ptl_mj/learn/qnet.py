@@ -7,9 +7,14 @@ the (4, 2) evaluation of :mod:`ptl_mj.suite.evaluation`.
 The parameters live in a torch module (:class:`QNetwork`), which defines the model, saves and
 loads it, and computes the reference update with autograd (:func:`td_update`). The learner's
 per-step update runs through :class:`OnlineUpdate`, a compiled (Numba) twin that reads and
-writes the *same* parameter storage through numpy views: torch spends ~100 µs per step on
-dispatch overhead for a network this small, the compiled kernel a few µs. Tests hold the two
-equal to ~1e-12 (float64) on the same transitions.
+writes the *same* parameter storage: one contiguous float64 buffer (``QNetwork.flat``) laid out
+for the machine, each layer's weights input-major (W^T, so the forward pass and the update run
+along contiguous rows that vectorise) followed by its biases. Torch spends ~300 µs per step on
+dispatch for a network this small, the compiled kernel about 2.5 µs, 40 % of it the 2 × 64 calls
+of libm's tanh in the two forward passes. The kernel keeps the reference's order of operations
+in every sum (no fastmath, no reassociation), so the compiled update is bit for bit the one the
+paper results were produced with (``tests/test_results.py``); tests hold it equal to torch
+autograd to ~1e-12 (float64).
 """
 
 from __future__ import annotations
@@ -20,7 +25,6 @@ import math
 import numba
 import numpy as np
 import torch
-from numba import typed
 
 ACTIVATIONS = ("tanh", "relu", "sigmoid")
 
@@ -58,8 +62,38 @@ class QNetConfig:
             raise ValueError(f"qnet init_scale must be > 0, got {self.init_scale!r}")
 
 
+# -- the parameter and work buffers' layout (shared by the module and the compiled twin)
+
+N_IN, N_OUT, W_AT, B_AT, X_AT, D_AT = range(6)  # the columns of a layout row
+
+
+def layout(sizes) -> np.ndarray:
+    """Where each layer lives, one row per layer (int64): (n_in, n_out, offset of W^T and of b in
+    the parameter buffer, offset of the layer's input and of its δ in the work buffer). The work
+    buffer holds every layer's input, then the output, then every δ: ``work_size(layout)`` floats."""
+    rows, at, x_at = [], 0, 0
+    d_at = sum(sizes)
+    for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+        rows.append((n_in, n_out, at, at + n_in * n_out, x_at, d_at))
+        at += n_in * n_out + n_out
+        x_at += n_in
+        d_at += n_out
+    return np.array(rows, dtype=np.int64)
+
+
+def work_size(lay: np.ndarray) -> int:
+    """Floats in the work buffer of ``lay``: every layer's input, the output, every δ, then the TD
+    target (as many as outputs)."""
+    return int(lay[-1, D_AT] + 2 * lay[-1, N_OUT])
+
+
+
 class QNetwork(torch.nn.Module):
-    """MLP: inputs → hidden (activation) → 8 sigmoid units. float64 throughout."""
+    """MLP: inputs → hidden (activation) → 8 sigmoid units. float64 throughout.
+
+    Every parameter is a view of ``flat`` (laid out by :func:`layout`): ``load_state_dict`` copies
+    into it, so the compiled update sees a loaded checkpoint; casting or moving the module
+    (``.to``, ``.float``) would give it new storage that the compiled update does not see."""
 
     def __init__(self, config: QNetConfig, seed: int = 0):
         super().__init__()
@@ -78,6 +112,16 @@ class QNetwork(torch.nn.Module):
                     layer.bias.zero_()
             self.layers.append(layer)
         self._act = {"tanh": torch.tanh, "relu": torch.relu, "sigmoid": torch.sigmoid}[config.activation]
+        # one contiguous buffer: per layer W^T (n_in, n_out) row-major, then b; the parameters are views
+        self.layout = layout(sizes)
+        self.flat = torch.zeros(int(self.layout[-1, B_AT] + self.layout[-1, N_OUT]), dtype=torch.float64)
+        for layer, (n_in, n_out, w_at, b_at, _, _) in zip(self.layers, self.layout):
+            w_t = self.flat[w_at:w_at + n_in * n_out].view(n_in, n_out)
+            b = self.flat[b_at:b_at + n_out]
+            w_t.copy_(layer.weight.detach().T)
+            b.copy_(layer.bias.detach())
+            layer.weight = torch.nn.Parameter(w_t.T)  # (n_out, n_in), torch's shape, sharing the buffer
+            layer.bias = torch.nn.Parameter(b)
 
     def forward(self, state: torch.Tensor) -> torch.Tensor:
         x = state
@@ -117,7 +161,6 @@ def td_update(net: QNetwork, state, next_state, evaluation, lr: float | None = N
 
 _ACT_CODE = {"tanh": 0, "relu": 1, "sigmoid": 2}
 
-
 @numba.njit(cache=True, inline="always")
 def _act(x, code):
     if code == 0:
@@ -136,74 +179,128 @@ def _act_grad(y, code):  # derivative in terms of the output y
     return y * (1.0 - y)
 
 
-@numba.njit(cache=True)
-def _forward(weights, biases, state, outs, code):
-    """Layer outputs into ``outs`` (outs[0] = state); the last layer is sigmoid."""
-    outs[0][:] = state
-    n = len(weights)
+# The kernels index the two flat buffers with unsigned integers computed from the layout: no
+# negative-index wraparound and no array views (whose reference counts are atomic operations),
+# so LLVM vectorises the inner loops, which run along contiguous rows of W^T.
+_U = np.uint64
+
+
+@numba.njit(cache=True, nogil=True)
+def forward(params, lay, state, work, code):
+    """Q(state) into the work buffer (every layer's input and the output, see :func:`layout`); the
+    last layer is sigmoid. Each unit sums b_i + Σ_j w_ij·x_j in the order j = 0, 1, …, as the
+    reference did, for all i at once along the row j of W^T."""
+    n = lay.shape[0]
+    x0 = _U(lay[0, X_AT])
+    for j in range(state.shape[0]):
+        work[x0 + _U(j)] = state[j]
     for k in range(n):
-        w, b, x, y = weights[k], biases[k], outs[k], outs[k + 1]
-        for i in range(w.shape[0]):
-            z = b[i]
-            for j in range(w.shape[1]):
-                z += w[i, j] * x[j]
-            y[i] = 1.0 / (1.0 + math.exp(-z)) if k == n - 1 else _act(z, code)
+        n_in, n_out = _U(lay[k, N_IN]), _U(lay[k, N_OUT])
+        w_at, b_at, x_at = _U(lay[k, W_AT]), _U(lay[k, B_AT]), _U(lay[k, X_AT])
+        y_at = x_at + n_in
+        for i in range(n_out):
+            work[y_at + i] = params[b_at + i]
+        for j in range(n_in):
+            xj, row = work[x_at + j], w_at + j * n_out
+            for i in range(n_out):
+                work[y_at + i] += params[row + i] * xj
+        if k == n - 1:
+            for i in range(n_out):
+                work[y_at + i] = 1.0 / (1.0 + math.exp(-work[y_at + i]))
+        else:
+            for i in range(n_out):
+                work[y_at + i] = _act(work[y_at + i], code)
 
 
-@numba.njit(cache=True)
-def td_step(weights, biases, state, next_state, evaluation, gamma, lr, code, outs, deltas, q_next):
-    """Eq. 22 in place: Q(s') into ``q_next``, then one SGD step; returns the loss."""
-    _forward(weights, biases, next_state, outs, code)
-    n = len(weights)
-    q_next[:] = outs[n]
-    _forward(weights, biases, state, outs, code)
-    q = outs[n]
+@numba.njit(cache=True, nogil=True)
+def backward_update(params, lay, work, lr, code):
+    """One SGD step of eq. 22 on the activations :func:`forward` left in ``work``, towards the TD
+    target E + γ·Q(s') in its slot after the δs (see :func:`work_size`); returns the loss
+    ½Σ(Q − target)². Fused: one pass over each layer's W^T, top layer first; row j gives δ_j of
+    the layer below (with the weights before the step, summed in the order i = 0, 1, …) and is
+    then updated, w_ij −= η·δ_i·x_j."""
+    n = lay.shape[0]
+    n_q, q_at, top = _U(lay[n - 1, N_OUT]), _U(lay[n - 1, X_AT] + lay[n - 1, N_IN]), _U(lay[n - 1, D_AT])
+    target = top + n_q
     loss = 0.0
-    top = deltas[n - 1]
-    for i in range(q.shape[0]):
-        diff = q[i] - (evaluation[i] + gamma * q_next[i])
+    for i in range(n_q):
+        q = work[q_at + i]
+        diff = q - work[target + i]
         loss += 0.5 * diff * diff
-        top[i] = diff * q[i] * (1.0 - q[i])
-    for k in range(n - 1, -1, -1):  # backpropagate, then update layer k
-        w, b, x, g = weights[k], biases[k], outs[k], deltas[k]
-        if k > 0:
-            below = deltas[k - 1]
-            for j in range(w.shape[1]):
+        work[top + i] = diff * q * (1.0 - q)
+    for k in range(n - 1, -1, -1):
+        n_in, n_out = _U(lay[k, N_IN]), _U(lay[k, N_OUT])
+        w_at, b_at, x_at, g_at = _U(lay[k, W_AT]), _U(lay[k, B_AT]), _U(lay[k, X_AT]), _U(lay[k, D_AT])
+        below = _U(lay[k - 1, D_AT]) if k > 0 else _U(0)
+        for i in range(n_out):
+            params[b_at + i] -= lr * work[g_at + i]
+        for j in range(n_in):
+            xj, row = work[x_at + j], w_at + j * n_out
+            if k > 0:
                 acc = 0.0
-                for i in range(w.shape[0]):
-                    acc += w[i, j] * g[i]
-                below[j] = acc * _act_grad(x[j], code)
-        for i in range(w.shape[0]):
-            b[i] -= lr * g[i]
-            for j in range(w.shape[1]):
-                w[i, j] -= lr * g[i] * x[j]
+                for i in range(n_out):
+                    acc += params[row + i] * work[g_at + i]
+                work[below + j] = acc * _act_grad(xj, code)
+            for i in range(n_out):
+                params[row + i] -= lr * work[g_at + i] * xj
     return loss
 
 
+@numba.njit(cache=True, nogil=True)
+def td_step(params, lay, state, next_state, evaluation, gamma, lr, code, work, q_next):
+    """Eq. 22 in place: Q(s') into ``q_next``, then one SGD step on ½Σ(E + γ·Q(s') − Q(s))²;
+    returns the loss. No allocation: ``work`` (see :func:`layout`) and ``q_next`` are reused."""
+    n = lay.shape[0]
+    n_q, q_at = lay[n - 1, N_OUT], lay[n - 1, X_AT] + lay[n - 1, N_IN]
+    forward(params, lay, next_state, work, code)
+    for i in range(n_q):
+        q_next[i] = work[q_at + i]
+    forward(params, lay, state, work, code)
+    target = lay[n - 1, D_AT] + n_q  # past the last δ (see work_size)
+    for i in range(n_q):
+        work[target + i] = evaluation[i] + gamma * q_next[i]
+    return backward_update(params, lay, work, lr, code)
+
+
+@numba.njit(cache=True, nogil=True)
+def forward_each(params, lay, states, work, code):
+    """:func:`forward` on each row of ``states`` (for timing: only the last Q stays in ``work``)."""
+    for t in range(states.shape[0]):
+        forward(params, lay, states[t], work, code)
+
+
+@numba.njit(cache=True, nogil=True)
+def td_steps(params, lay, states, evaluation, gamma, lr, code, work, q_next):
+    """:func:`td_step` along ``states`` (s_t, s_{t+1}) with a fixed evaluation; returns Σ loss."""
+    total = 0.0
+    for t in range(states.shape[0] - 1):
+        total += td_step(params, lay, states[t], states[t + 1], evaluation, gamma, lr, code, work, q_next)
+    return total
+
+
 class OnlineUpdate:
-    """Eq. 22 per time step on ``net``'s own parameters (numpy views of the torch storage)."""
+    """Eq. 22 per time step on ``net``'s own parameters (``net.flat`` as a numpy view)."""
 
     def __init__(self, net: QNetwork):
         cfg = net.config
         self.net, self.gamma, self.lr, self.code = net, float(cfg.gamma), float(cfg.lr), _ACT_CODE[cfg.activation]
         self.u_max, self.u_min = float(cfg.u_max), float(cfg.u_min)
-        self.weights, self.biases = typed.List(), typed.List()
-        for layer in net.layers:
-            self.weights.append(layer.weight.detach().numpy())
-            self.biases.append(layer.bias.detach().numpy())
-        self.outs = typed.List([np.zeros(cfg.inputs)] + [np.zeros(w.shape[0]) for w in self.weights])
-        self.deltas = typed.List([np.zeros(w.shape[0]) for w in self.weights])
+        self.params = net.flat.numpy()  # shares the torch storage: the kernel's steps are the module's
+        self.layout = net.layout
+        self.work = np.zeros(work_size(self.layout))
         self.q_next = np.zeros(8)
+        self._q_at = int(self.layout[-1, X_AT] + self.layout[-1, N_IN])
 
     def q(self, state) -> np.ndarray:
         """Q(s), shape (8,)."""
-        _forward(self.weights, self.biases, np.asarray(state, float), self.outs, self.code)
-        return self.outs[len(self.weights)].copy()
+        forward(self.params, self.layout, np.asarray(state, float), self.work, self.code)
+        return self.work[self._q_at:self._q_at + 8].copy()
 
     def step(self, state, next_state, evaluation) -> float:
         """One TD step on (s, E, s'); afterwards ``self.q_next`` holds Q(s') from before it."""
-        return td_step(self.weights, self.biases, state, next_state, evaluation.reshape(8), self.gamma,
-                        self.lr, self.code, self.outs, self.deltas, self.q_next)
+        return td_step(self.params, self.layout, np.asarray(state, float), np.asarray(next_state, float),
+                       np.asarray(evaluation, float).reshape(8), self.gamma, self.lr, self.code, self.work,
+                       self.q_next)
 
     def excitation(self, q) -> np.ndarray:
         """Eq. 18 on ``q``."""
