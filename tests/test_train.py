@@ -115,6 +115,57 @@ def test_network_outputs_stay_in_bounds_and_config_is_checked():
 
 # -- Algorithm 1's loop
 
+def test_conventional_qnetwork_loop_is_step_for_step_identical_to_env_step():
+    """The conventional Q-network (qnet.kind): compiled loop = ε-greedy ±step actions and Q-learning
+    driven through env.step, on the same exploration draws."""
+    cfg = small(name="qnet", duration=0.1, qnet={"kind": "conventional", "epsilon": 0.2, "step": 0.02})
+    fast, slow = learner.Learner(cfg), learner.Learner(cfg)
+    try:
+        fast_metrics, fast_traj = fast.iteration(record=True)
+        env, update, scales = slow.env, slow.update, slow.scales
+        explore = np.random.default_rng([cfg["seed"], 0]).random((slow.task.steps + 1, 4))
+        ts = env.reset()
+        state = lambda o: learner.state_vector(o["joint_angles"], o["joint_velocities"], o["target"],
+                                               o["target_velocity"], scales)
+        s = state(ts.observation)
+        u = update.act(update.q(s), np.zeros(4), explore[0])
+        excitations = [u]
+        while not ts.last():
+            ts = env.step(u)
+            s1 = state(ts.observation)
+            update.conventional_step(s, s1, ts.reward)
+            u, s = update.act(update.q_next, u, explore[env.task.step_count]), s1
+            excitations.append(u)
+        np.testing.assert_array_equal(slow.task.trajectories()["actual"], fast_traj["theta"])
+        np.testing.assert_array_equal(np.array(excitations[:-1]), fast_traj["excitation"][1:])
+        for a, b in zip(fast.net.parameters(), slow.net.parameters()):
+            assert torch.equal(a, b)
+        assert set(np.round(np.diff(fast_traj["excitation"][1:], axis=0), 12).ravel()) <= {-0.02, 0.0, 0.02}
+        assert slow.task.episode_metrics()["actual_error"] == fast_metrics["actual_error"]
+    finally:
+        fast.close()
+        slow.close()
+
+
+def test_conventional_td_step_moves_only_the_taken_actions():
+    cfg = QNetConfig(kind="conventional", lr=0.5, gamma=0.9)
+    net = QNetwork(cfg, seed=1)
+    update = OnlineUpdate(net)
+    rng = np.random.default_rng(2)
+    s, s1, e = rng.normal(size=8), rng.normal(size=8), rng.uniform(0.01, 0.09, (4, 2))
+    update.chosen[:] = [0, 1, 1, 0]
+    before = update.q(s)
+    q_next = update.q(s1)
+    update.conventional_step(s, s1, e)
+    after = update.q(s)
+    taken = [0, 3, 5, 6]
+    targets = e.reshape(8)[taken] + 0.9 * np.maximum(q_next[0::2], q_next[1::2])
+    # each taken Q moves towards its Q-learning target
+    assert (np.abs(after[taken] - targets) < np.abs(before[taken] - targets)).all()
+    with pytest.raises(ValueError, match="qnet kind must be one of 'improved', 'conventional'"):
+        QNetConfig(kind="classic")
+
+
 READINGS = {"error_signal": "region", "staircase": "floor", "sensor_count": "raw", "progress_error": "precise"}
 
 

@@ -35,7 +35,7 @@ from numba.core.extending import intrinsic
 
 from ptl_mj.physics.actuation import tendon_forces_at
 from ptl_mj.suite.evaluation import evaluate
-from ptl_mj.learn.qnet import td_step
+from ptl_mj.learn.qnet import choose, conventional_td_step, increment, td_step
 
 OK, MUSCLE_ERROR, NOT_FINITE, MUJOCO_WARNING = 0, 1, 2, 3
 PHYSICS, LEARNER = 1, 2  # the parts of a step that :meth:`CompiledEpisode.run` can leave out
@@ -106,12 +106,15 @@ def _episode(step1, step2, mptr, dptr, qpos, qvel, ctrl, act, length, userdata, 
              dyntype, dynprm, biasprm, actadr, qadr, dadr, muscles,
              target, target_velocity, band_low, band_high, sensor, execution, v, eval_params, scales,
              params, layout, work, q_next, gamma, lr, code, u_max, u_min,
+             conventional, step_size, epsilon, explore, chosen,
              theta, theta_dot, s, u, record, rec_excitation, rec_activation, rec_force, parts):
     """Steps 1..T after the task's reset (step 0); returns (status, step, Σu).
 
     Tendon forces are computed once per state, when execution noise or the recording needs them.
     ``parts`` (:data:`ALL` in training) leaves out the arm's step (no :data:`PHYSICS` bit) or the
-    TD step (no :data:`LEARNER` bit), so that a benchmark can time each part inside the loop."""
+    TD step (no :data:`LEARNER` bit), so that a benchmark can time each part inside the loop.
+    ``conventional``: the conventional Q-network (:class:`ptl_mj.learn.qnet.QNetConfig`), its
+    actions in ``chosen``, row k of ``explore`` the uniforms of step k's ε-greedy choice."""
     steps = theta.shape[0] - 1
     noisy = execution.shape[0] > 0
     force_all = np.zeros(dyntype.shape[0])
@@ -163,12 +166,20 @@ def _episode(step1, step2, mptr, dptr, qpos, qvel, ctrl, act, length, userdata, 
             s_next[6 + j] = (target[k, j] - a) * scales[6 + j]
             if scales.shape[0] == 10:
                 s_next[8 + j] = target_velocity[k, j] * scales[8 + j]
-        if parts & LEARNER:
-            td_step(params, layout, s, s_next, evaluation, gamma, lr, code, work, q_next)
-        for i in range(4):
-            inc, dec = q_next[2 * i], q_next[2 * i + 1]
-            u[i] = (inc * u_max + dec * u_min) / (inc + dec)
-            total_u += u[i]
+        if conventional:
+            if parts & LEARNER:
+                conventional_td_step(params, layout, s, s_next, evaluation, chosen, gamma, lr, code, work, q_next)
+            choose(q_next, explore[k], epsilon, chosen)
+            increment(u, chosen, step_size)
+            for i in range(4):
+                total_u += u[i]
+        else:
+            if parts & LEARNER:
+                td_step(params, layout, s, s_next, evaluation, gamma, lr, code, work, q_next)
+            for i in range(4):
+                inc, dec = q_next[2 * i], q_next[2 * i + 1]
+                u[i] = (inc * u_max + dec * u_min) / (inc + dec)
+                total_u += u[i]
         s[:] = s_next
         if noisy or record:  # the new state's forces: the next step's noise, the recording
             tendon_forces_at(dyntype, dynprm, biasprm, actadr, act, length, force_all)
@@ -222,10 +233,11 @@ class CompiledEpisode:
         self._scales = np.asarray(scales, float)
         self._v = task.execution_noise.v if task.execution_noise else 0.0
 
-    def run(self, s0, u0, record=False, parts=ALL):
+    def run(self, s0, u0, record=False, parts=ALL, explore=None):
         """Steps 1..T after ``env.reset()``; returns (status, step, Σu, recordings or None): the
         recordings are excitation, activation and tendon force, rows t = 0..T. ``parts`` other than
-        :data:`ALL` is for timing only (the arm or the network then stands still)."""
+        :data:`ALL` is for timing only (the arm or the network then stands still). ``explore``:
+        the conventional network's uniforms, (T + 1, 4)."""
         task, up = self.task, self.update
         steps = task.steps
         empty = np.zeros((0, 4))
@@ -237,6 +249,8 @@ class CompiledEpisode:
                 ep.sensor if ep.sensor is not None else empty,
                 ep.execution if ep.execution is not None else empty,
                 self._v, self._eval, self._scales, up.params, up.layout, up.work, up.q_next,
-                up.gamma, up.lr, up.code, up.u_max, up.u_min, ep.theta, ep.theta_dot,
+                up.gamma, up.lr, up.code, up.u_max, up.u_min,
+                up.conventional, up.step_size, up.epsilon, empty if explore is None else explore, up.chosen,
+                ep.theta, ep.theta_dot,
                 np.array(s0, float), np.array(u0, float), record, *rec, int(parts))
         return status, step, total, (rec if record else None)

@@ -57,6 +57,7 @@ class Learner:
         self.env = suite.load("ptl_arm", cfg["task"]["name"], task_kwargs=configs.task_kwargs(cfg))
         self.task, self.physics = self.env.task, self.env.physics
         self.compiled = episode.CompiledEpisode(self.physics, self.task, self.update, self.scales)
+        self.episodes = 0  # completed: seeds the conventional network's exploration (plain data to checkpoint)
 
     def close(self):
         self.physics.free()
@@ -70,8 +71,13 @@ class Learner:
         task, physics, update = self.task, self.physics, self.update
         self.env.reset()
         s = state_vector(*task.observed(), self.scales)
-        u = update.excitation(update.q(s))
-        status, step, total_u, rec = self.compiled.run(s, u, record=record)
+        explore = None
+        if update.conventional:  # ε-greedy draws of this episode, from the seed and the episode's number
+            explore = np.random.default_rng([self.cfg["seed"], self.episodes]).random((task.steps + 1, 4))
+            u = update.act(update.q(s), np.zeros(4), explore[0])
+        else:
+            u = update.excitation(update.q(s))
+        status, step, total_u, rec = self.compiled.run(s, u, record=record, explore=explore)
         if status == episode.MUSCLE_ERROR:
             actuation.raise_if_invalid(physics.model.ptr, physics.data.ptr)
         if status == episode.MUJOCO_WARNING:
@@ -80,6 +86,7 @@ class Learner:
         if status == episode.NOT_FINITE:
             raise FloatingPointError(f"joint angles turned non-finite at step {step}")
         task.record_external_steps(physics, step)
+        self.episodes += 1
         metrics = task.episode_metrics()
         metrics["mean_excitation"] = float(total_u / (4 * task.steps))
         if not math.isfinite(metrics["mean_excitation"]):
@@ -94,12 +101,13 @@ class Learner:
         kind, keys, pos, has_gauss, cached = self.task.random.get_state()
         random = {"bit_generator": kind, "keys": torch.from_numpy(np.asarray(keys, np.int64)), "pos": int(pos),
                   "has_gauss": int(has_gauss), "cached_gaussian": float(cached)}
-        return {"net": self.net.state_dict(), "d": int(self.task.d), "random": random}
+        return {"net": self.net.state_dict(), "d": int(self.task.d), "random": random, "episodes": self.episodes}
 
     def load_state(self, state: dict) -> None:
         """Continue from :meth:`state`'s result, bit for bit."""
         self.net.load_state_dict(state["net"])  # copies into the same storage the kernel views
         self.task.schedule.d = int(state["d"])
+        self.episodes = int(state.get("episodes", 0))
         r = state["random"]
         self.task.random.set_state((r["bit_generator"], r["keys"].numpy().astype(np.uint32), r["pos"],
                                     r["has_gauss"], r["cached_gaussian"]))
@@ -125,13 +133,20 @@ class Policy:
         self.scales = state_scales(cfg)
         self.task_name = cfg["task"]["name"]
         self.task_kwargs = configs.task_kwargs(cfg)
+        self.u = np.zeros(4)  # the conventional network's excitation, kept between steps
         if d is not None and self.task_kwargs["phased"]:
             self.task_kwargs["initial_d"] = d
 
     def __call__(self, time_step) -> np.ndarray:
         o = time_step.observation
-        return self.update.excitation(self.update.q(state_vector(
-            o["joint_angles"], o["joint_velocities"], o["target"], o["target_velocity"], self.scales)))
+        q = self.update.q(state_vector(o["joint_angles"], o["joint_velocities"], o["target"],
+                                       o["target_velocity"], self.scales))
+        if not self.update.conventional:
+            return self.update.excitation(q)
+        if time_step.first():  # greedy (no exploration), from rest, as in training
+            self.u = np.zeros(4)
+        self.u = self.update.act(q, self.u, np.ones(4))
+        return self.u
 
 
 def load_checkpoint(path) -> dict:

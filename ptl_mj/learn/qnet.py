@@ -27,13 +27,22 @@ import numpy as np
 import torch
 
 ACTIVATIONS = ("tanh", "relu", "sigmoid")
+KINDS = ("improved", "conventional")  # the paper's Q-network (eq. 18, 22), or the one it improves on (§3.1.2)
 
 
 @dataclasses.dataclass(frozen=True)
 class QNetConfig:
     """hidden: hidden layer widths; activation: one of :data:`ACTIVATIONS`; lr: η; gamma: γ;
     u_max, u_min: the preference layer's bounds (eq. 18), 0 ≤ u_min < u_max ≤ 1; inputs: the
-    state size; init_scale: the output layer's initial weights are scaled by this."""
+    state size; init_scale: the output layer's initial weights are scaled by this.
+
+    kind: ``"improved"`` (the default: every output learns its own evaluation, eq. 22, and the
+    excitation is the preference layer's, eq. 18) or ``"conventional"``, the Q-network §3.1.2
+    improves on ("the traditional Q-learning … each muscle has two actions, increasing and
+    decreasing the excitation", an open reading of methods 1-2, SPEC §9): per muscle the action
+    with the larger Q (ε-greedy with probability ``epsilon``) changes the excitation by ±``step``,
+    and only the taken action's Q learns, towards E + γ·max_a Q(s', a) (Q-learning). ``step`` and
+    ``epsilon`` are unused by the improved network."""
 
     inputs: int = 8
     hidden: tuple[int, ...] = (32, 32)
@@ -43,6 +52,9 @@ class QNetConfig:
     u_max: float = 0.6  # with u_min = 0 the excitation at zero error is 0.3 (eq. 18, Q_{i,1} = Q_{i,2})
     u_min: float = 0.0
     init_scale: float = 0.1
+    kind: str = "improved"
+    step: float = 0.01  # conventional: excitation change per 1 ms step (full range in 0.1 s)
+    epsilon: float = 0.05  # conventional: probability of a random action, per muscle and step
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(self.hidden))
@@ -60,6 +72,12 @@ class QNetConfig:
             raise ValueError(f"qnet needs 0 <= u_min < u_max <= 1, got u_min={self.u_min}, u_max={self.u_max}")
         if not (isinstance(self.init_scale, (int, float)) and self.init_scale > 0):
             raise ValueError(f"qnet init_scale must be > 0, got {self.init_scale!r}")
+        if self.kind not in KINDS:
+            raise ValueError(f"qnet kind must be one of {', '.join(map(repr, KINDS))}, got {self.kind!r}")
+        if not (isinstance(self.step, (int, float)) and 0 < self.step <= 1):
+            raise ValueError(f"qnet step must lie in (0, 1], got {self.step!r}")
+        if not (isinstance(self.epsilon, (int, float)) and 0 <= self.epsilon < 1):
+            raise ValueError(f"qnet epsilon must lie in [0, 1), got {self.epsilon!r}")
 
 
 # -- the parameter and work buffers' layout (shared by the module and the compiled twin)
@@ -263,6 +281,44 @@ def td_step(params, lay, state, next_state, evaluation, gamma, lr, code, work, q
 
 
 @numba.njit(cache=True, nogil=True)
+def conventional_td_step(params, lay, state, next_state, evaluation, chosen, gamma, lr, code, work, q_next):
+    """Q-learning on the taken actions (``chosen[i]`` 0: increase, 1: decrease muscle i): Q(s') into
+    ``q_next``, then one SGD step on ½Σ_i(E_{i,a_i} + γ·max_a Q_{i,a}(s') − Q_{i,a_i}(s))²; the untaken
+    actions' targets are their own Q(s), so they get no gradient. Returns the loss."""
+    n = lay.shape[0]
+    n_q, q_at = lay[n - 1, N_OUT], lay[n - 1, X_AT] + lay[n - 1, N_IN]
+    forward(params, lay, next_state, work, code)
+    for i in range(n_q):
+        q_next[i] = work[q_at + i]
+    forward(params, lay, state, work, code)
+    target = lay[n - 1, D_AT] + n_q
+    for m in range(n_q // 2):
+        best = max(q_next[2 * m], q_next[2 * m + 1])
+        for a in range(2):
+            i = 2 * m + a
+            work[target + i] = evaluation[i] + gamma * best if chosen[m] == a else work[q_at + i]
+    return backward_update(params, lay, work, lr, code)
+
+
+@numba.njit(cache=True, nogil=True)
+def choose(q, explore, epsilon, chosen):
+    """ε-greedy per muscle: with ``explore[i]`` uniform in [0, 1), a random action when it is below ε
+    (increase below ε/2, else decrease), else the action with the larger Q (ties: increase)."""
+    for m in range(chosen.shape[0]):
+        if explore[m] < epsilon:
+            chosen[m] = 0 if explore[m] < 0.5 * epsilon else 1
+        else:
+            chosen[m] = 0 if q[2 * m] >= q[2 * m + 1] else 1
+
+
+@numba.njit(cache=True, nogil=True)
+def increment(u, chosen, step):
+    """The conventional network's excitation: u_i ± step, clipped to [0, 1]."""
+    for m in range(u.shape[0]):
+        u[m] = min(max(u[m] + (step if chosen[m] == 0 else -step), 0.0), 1.0)
+
+
+@numba.njit(cache=True, nogil=True)
 def forward_each(params, lay, states, work, code):
     """:func:`forward` on each row of ``states`` (for timing: only the last Q stays in ``work``)."""
     for t in range(states.shape[0]):
@@ -285,6 +341,9 @@ class OnlineUpdate:
         cfg = net.config
         self.net, self.gamma, self.lr, self.code = net, float(cfg.gamma), float(cfg.lr), _ACT_CODE[cfg.activation]
         self.u_max, self.u_min = float(cfg.u_max), float(cfg.u_min)
+        self.conventional = cfg.kind == "conventional"
+        self.step_size, self.epsilon = float(cfg.step), float(cfg.epsilon)
+        self.chosen = np.zeros(4, np.int64)  # conventional: the actions taken in the last step
         self.params = net.flat.numpy()  # shares the torch storage: the kernel's steps are the module's
         self.layout = net.layout
         self.work = np.zeros(work_size(self.layout))
@@ -305,3 +364,16 @@ class OnlineUpdate:
     def excitation(self, q) -> np.ndarray:
         """Eq. 18 on ``q``."""
         return preference(q, self.u_max, self.u_min)
+
+    def conventional_step(self, state, next_state, evaluation) -> float:
+        """:func:`conventional_td_step` on the actions in ``self.chosen``."""
+        return conventional_td_step(self.params, self.layout, np.asarray(state, float),
+                                    np.asarray(next_state, float), np.asarray(evaluation, float).reshape(8),
+                                    self.chosen, self.gamma, self.lr, self.code, self.work, self.q_next)
+
+    def act(self, q, u, explore) -> np.ndarray:
+        """Conventional: choose ε-greedy actions from ``q`` (into ``self.chosen``) and return u ± step."""
+        choose(np.asarray(q, float), np.asarray(explore, float), self.epsilon, self.chosen)
+        u = np.array(u, float)
+        increment(u, self.chosen, self.step_size)
+        return u
