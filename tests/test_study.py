@@ -53,3 +53,30 @@ def test_error_per_second_shows_where_it_accrues():
     out = analysis.analyse(_trajectory(actual, precise, dt), _hand)
     assert out["hand_error_cm_per_s"] == pytest.approx([0.0, 5.0, 0.0])
     assert out["mean_hand_error_cm"] == pytest.approx(5.0 / 3)
+
+
+def test_report_table_and_figures_from_run_directories(tmp_path):
+    import subprocess
+    import sys
+
+    from ptl_mj import rundir
+
+    exp = tmp_path / "exp"
+    for cell, errors in (("ptl_floor", (1.2, 1.4, 1.3)), ("qnet", (1.0,))):
+        for seed, e in enumerate(errors):
+            run = exp / f"{cell}-seed{seed}"
+            run.mkdir(parents=True)
+            rows = [{"iteration": k, "d": 100 // k, "allowed_error": 0.1, "actual_error": 0.1,
+                     "mean_joint_error_rad": 0.1, "mean_hand_error_cm": e + 1 / k, "final_hand_error_cm": 0.5,
+                     "mean_excitation": 0.3, "wall_s": 1.0} for k in (1, 2)]
+            rundir.write_metrics(run / rundir.METRICS, rows)
+    done = subprocess.run([sys.executable, "-m", "ptl_mj.study", str(exp), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "| `ptl_floor` | 3 | 2 | 1.800 [1.700, 1.900] |" in done.stdout
+    assert "| `qnet` | 1 | 2 | 1.500 |" in done.stdout
+    assert (tmp_path / "out" / "table.md").read_text() == done.stdout
+    assert (tmp_path / "out" / "cells.png").stat().st_size > 0 and (tmp_path / "out" / "d.png").is_file()
+    bad = subprocess.run([sys.executable, "-m", "ptl_mj.study", str(tmp_path / "nowhere"), "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.startswith("error: experiment directory not found")

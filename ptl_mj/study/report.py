@@ -1,0 +1,139 @@
+"""``python -m ptl_mj.study EXPERIMENT_DIR ... --out DIR``: the "Does PTL help?" table and figures.
+
+Each EXPERIMENT_DIR is an experiment's output (``results/paper``, ``results/study/readings``, ...):
+run directories named ``<cell>-seed<s>``. For every cell (a method under one reading) this
+writes, from the last iteration of each seed's ``metrics.csv``:
+
+- ``table.md``: mean and final hand error (median [min, max] over seeds), d, the number of seeds;
+- ``cells.png``: the mean hand error of every cell, each seed a dot;
+- ``d.png``: the phase d against the iteration for every phased cell (median over seeds);
+- ``analysis.json``: :func:`ptl_mj.study.analysis.analyse` of each cell's seed-0 trajectory,
+  when its ``trajectory.npz`` is there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ptl_mj import files, rundir
+from ptl_mj.study import analysis
+
+
+def cells(directories) -> dict[str, list[Path]]:
+    """Cell name -> its run directories (seeds), over every experiment directory, in order."""
+    out: dict[str, list[Path]] = {}
+    for directory in map(Path, directories):
+        if not directory.is_dir():
+            raise files.InputError(f"experiment directory not found: {directory}")
+        for run in sorted(p for p in directory.iterdir() if (p / rundir.METRICS).is_file()):
+            out.setdefault(run.name.rsplit("-seed", 1)[0], []).append(run)
+    if not out:
+        raise files.InputError(f"no runs (no metrics.csv) in {', '.join(map(str, directories))}")
+    return out
+
+
+def summarise(groups: dict[str, list[Path]]) -> dict:
+    """Per cell: the last rows' values over seeds and the d curve (median over seeds)."""
+    table = {}
+    for name, runs in groups.items():
+        metrics = [rundir.read_metrics(r) for r in runs]
+        last = [m[-1] for m in metrics]
+        n = min(len(m) for m in metrics)
+        table[name] = {
+            "seeds": len(runs), "iterations": int(last[0]["iteration"]),
+            **{key: [row[key] for row in last] for key in ("mean_hand_error_cm", "final_hand_error_cm", "d")},
+            "d_curve": np.median([[row["d"] for row in m[:n]] for m in metrics], axis=0).tolist(),
+        }
+    return table
+
+
+def _spread(values, digits=3) -> str:
+    v = np.asarray(values)
+    if len(v) == 1:
+        return f"{v[0]:.{digits}f}"
+    return f"{np.median(v):.{digits}f} [{v.min():.{digits}f}, {v.max():.{digits}f}]"
+
+
+def markdown(table: dict) -> str:
+    lines = ["| cell | seeds | K | mean hand error (cm) | final-posture error (cm) | d reached |",
+             "|---|---|---|---|---|---|"]
+    for name, row in table.items():
+        lines.append(f"| `{name}` | {row['seeds']} | {row['iterations']} | {_spread(row['mean_hand_error_cm'])} | "
+                     f"{_spread(row['final_hand_error_cm'])} | {_spread(row['d'], 0)} |")
+    return "\n".join(lines) + "\n"
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    with files.atomic_output(path, (".png",)) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+    return path
+
+
+def figures(table: dict, out: Path) -> list[Path]:
+    names = list(table)
+    fig = Figure(figsize=(8, 0.32 * len(names) + 1.2))
+    ax = fig.subplots()
+    for y, name in enumerate(names):
+        values = table[name]["mean_hand_error_cm"]
+        ax.plot(values, [y] * len(values), "o", color="tab:red" if name.startswith("ptl") else "tab:gray", alpha=0.7)
+        ax.plot([np.median(values)], [y], "|", color="k", markersize=14)
+    ax.set_yticks(range(len(names)), names, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("mean hand error, last iteration (cm); dots: seeds, bar: median")
+    ax.grid(axis="x", alpha=0.3)
+    paths = [_save(fig, out / "cells.png")]
+    fig = Figure(figsize=(8, 4.5))
+    ax = fig.subplots()
+    for name, row in table.items():
+        if max(row["d_curve"]) > 1:
+            ax.plot(np.arange(1, len(row["d_curve"]) + 1), row["d_curve"], label=name, lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("d (steps), median over seeds")
+    ax.legend(fontsize=7, ncol=2)
+    paths.append(_save(fig, out / "d.png"))
+    return paths
+
+
+def measured(groups: dict[str, list[Path]]) -> dict:
+    """:func:`~ptl_mj.study.analysis.analyse` of each cell's first seed's trajectory, where present."""
+    from ptl_mj import suite
+
+    env = suite.load("ptl_arm", "reach_stable")
+    try:
+        out = {}
+        for name, runs in groups.items():
+            path = runs[0] / rundir.TRAJECTORY
+            if path.is_file():
+                out[name] = {"run": runs[0].name, **analysis.analyse(rundir.load_trajectory(path), env.physics.hand_at)}
+        return out
+    finally:
+        env.physics.free()
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.study", description=__doc__.split("\n\n")[0])
+    parser.add_argument("experiments", nargs="+", help="experiment output directories")
+    parser.add_argument("--out", type=Path, required=True, help="where table.md, the figures and analysis.json go")
+    args = parser.parse_args(argv)
+    try:
+        groups = cells(args.experiments)
+        table = summarise(groups)
+        args.out.mkdir(parents=True, exist_ok=True)
+        files.atomic_write(args.out / "table.md", markdown(table))
+        figures(table, args.out)
+        files.write_json(args.out / "analysis.json", measured(groups))
+    except (files.InputError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    sys.stdout.write(markdown(table))
+    return 0
