@@ -196,7 +196,7 @@ def _figures(physics, groups, out) -> list[Path]:
     written = []
     if any(m in groups for m in METHODS + BASELINES):
         written += [fig_error(groups, out), fig_allowed(groups, out)]
-        showcase = next((groups[m][0] for m in ("ptl_noise", "ptl", "qnet_noise", "qnet") + BASELINES
+        showcase = next((groups[m][0] for m in ("ptl_noise", "ptl", "qnet_noise", "qnet") + BASELINES[::-1]
                          if m in groups), None)
         written.append(fig_excitation(showcase, out))
         written.append(fig_motion(physics, showcase, out / "fig9_postures.png",

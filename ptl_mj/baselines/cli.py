@@ -1,0 +1,79 @@
+"""``python -m ptl_mj.baselines --algo ppo|sac --task reach_stable [--phased] --steps N --seed S --out DIR``.
+
+Trains a Stable-Baselines3 agent on the task's Gymnasium environment (:mod:`ptl_mj.gym`) and writes
+a run directory that ``python -m ptl_mj.figures`` and ``python -m ptl_mj.render`` read
+(:mod:`ptl_mj.baselines.train`). ``--config FILE`` and ``--set KEY=VALUE`` change the agent's settings
+(:mod:`ptl_mj.baselines.config`); the last line printed is the evaluation episode's metrics as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ptl_mj.baselines import config as configs
+from ptl_mj.files import InputError, OutputError, parse_toml, read_toml
+from ptl_mj.rundir import RunError
+
+
+def _settings(pairs) -> dict:
+    """``KEY=VALUE`` pairs (VALUE in TOML: 1e-4, [64, 64], "hand", true) as a ``[baselines]`` table."""
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise configs.ConfigError(f"--set {pair!r}: give KEY=VALUE")
+        table = "task" if key.startswith("task.") else "baselines"
+        key = key.strip().removeprefix("task.").removeprefix("baselines.")
+        try:
+            parsed = parse_toml(f"v = {value.strip()}", f"--set {pair}")["v"]
+        except InputError:
+            parsed = value.strip()  # a bare word: a string
+        out.setdefault(table, {})[key] = parsed
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.baselines", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--algo", required=True, choices=configs.ALGOS)
+    parser.add_argument("--task", default="reach_stable", choices=configs.TASKS)
+    parser.add_argument("--phased", action="store_true", help="phased targets (eq. 13-17); default d = 1")
+    parser.add_argument("--no-noise", action="store_true", help="sensor and execution noise off (default on)")
+    parser.add_argument("--steps", type=int, required=True, help="sample budget in 1 ms environment steps")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, required=True, help="the run directory")
+    parser.add_argument("--config", type=Path, help="a TOML file with [baselines] (and [task]) settings")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="one setting, e.g. learning_rate=1e-4, net=[128,128], task.kappa=0.03 (repeatable)")
+    parser.add_argument("--checkpoint-every", type=int, default=1, metavar="EPISODES",
+                        help="training episodes between checkpoints (default 1)")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    parser.add_argument("--force", action="store_true", help="overwrite a run in --out")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+    args = parser.parse_args(argv)
+    try:
+        from ptl_mj.baselines.train import check_task, train  # needs the gym extra
+    except ModuleNotFoundError as err:
+        print(f"error: the baselines need the gym extra ({err}); pip install 'ptl-mj[gym]'", file=sys.stderr)
+        return 2
+    try:
+        if args.checkpoint_every < 1:
+            raise configs.ConfigError(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
+        raw = read_toml(args.config) if args.config else {}
+        for table, values in _settings(args.set).items():
+            raw[table] = {**raw.get(table, {}), **values}
+        cfg = configs.build(args.algo, args.task, args.phased, args.steps, args.seed, noise=not args.no_noise,
+                            raw=raw, source=str(args.config or "--set"))
+        check_task(cfg, str(args.config or "[task]"))
+        result = train(cfg, args.out, resume=args.resume, force=args.force, progress=not args.quiet,
+                       checkpoint_every=args.checkpoint_every)
+    except (InputError, RunError, OutputError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"{cfg['name']} seed {cfg['seed']}: {result['samples']:,} samples, {result['episodes']} episodes in "
+          f"{result['train_wall_s']:.0f} s; evaluation: mean hand error {result['mean_hand_error_cm']:.3f} cm, "
+          f"final {result['final_hand_error_cm']:.3f} cm, d = {result['d']}")
+    print(json.dumps(result))
+    return 0

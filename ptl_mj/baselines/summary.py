@@ -1,0 +1,94 @@
+"""``python -m ptl_mj.baselines.summary DIR``: a folder of baseline runs as ``DIR/summary.json`` and
+a Markdown table (stdout).
+
+Per group (config name and task): the runs' seeds, samples and training wall time; of the
+deterministic evaluation episode after training, the mean and final hand error against the precise
+trajectory (cm) and the phase d; of training, the mean hand error of the last ``--last`` episodes.
+Means are over seeds, with every seed's value listed beside them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ptl_mj.baselines import config as configs
+from ptl_mj.baselines.train import EVALUATION
+from ptl_mj.files import InputError, read_text, write_json
+from ptl_mj.rundir import CONFIG, read_metrics
+
+
+def _stats(values) -> dict:
+    v = np.asarray(values, float)
+    return {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max()), "values": v.tolist()}
+
+
+def summarize(folder, last: int = 10) -> dict:
+    """The summary of every run directory in ``folder`` (those with an ``evaluation.json``)."""
+    folder = Path(folder)
+    runs = sorted(p for p in folder.iterdir() if (p / EVALUATION).is_file()) if folder.is_dir() else []
+    if not runs:
+        raise InputError(f"{folder} holds no finished baseline run (no */{EVALUATION})")
+    groups: dict[str, list] = {}
+    for run in runs:
+        cfg = configs.loads(read_text(run / CONFIG), str(run / CONFIG))
+        evaluation = json.loads(read_text(run / EVALUATION))
+        rows = read_metrics(run)
+        groups.setdefault(f"{cfg['name']}/{cfg['task']['name']}", []).append((run, cfg, evaluation, rows))
+    out = {"last_episodes": last, "groups": {}}
+    for key, members in sorted(groups.items()):
+        name, task = key.split("/")
+        out["groups"][key] = {
+            "name": name, "task": task, "algo": members[0][1]["baselines"]["algo"],
+            "phased": members[0][1]["task"]["phased"], "runs": [m[0].name for m in members],
+            "seeds": [m[1]["seed"] for m in members],
+            "samples": _stats([m[2]["samples"] for m in members]),
+            "episodes": _stats([m[2]["episodes"] for m in members]),
+            "train_wall_s": _stats([m[2]["train_wall_s"] for m in members]),
+            "eval_mean_hand_error_cm": _stats([m[2]["mean_hand_error_cm"] for m in members]),
+            "eval_final_hand_error_cm": _stats([m[2]["final_hand_error_cm"] for m in members]),
+            "eval_d": _stats([m[2]["d"] for m in members]),
+            "train_last_mean_hand_error_cm": _stats([np.mean([r["mean_hand_error_cm"] for r in m[3][-last:]])
+                                                     for m in members]),
+            "settings": members[0][1]["baselines"],
+        }
+    return out
+
+
+def table(summary: dict) -> str:
+    """README rows: one per group."""
+    lines = ["| method | task | mean hand error (cm) | final hand error (cm) | d | samples | wall (min) | seeds |",
+             "|---|---|---|---|---|---|---|---|"]
+    for g in summary["groups"].values():
+        label = g["algo"].upper() + (", phased targets" if g["phased"] else "")
+
+        def cell(s, fmt="{:.2f}"):
+            return f"{fmt.format(s['mean'])} [{', '.join(fmt.format(v) for v in s['values'])}]"
+
+        lines.append(f"| {label} (`{g['name']}`) | `{g['task']}` | {cell(g['eval_mean_hand_error_cm'])} | "
+                     f"{cell(g['eval_final_hand_error_cm'])} | {cell(g['eval_d'], '{:.0f}')} | "
+                     f"{g['samples']['mean']:,.0f} | {g['train_wall_s']['mean'] / 60:.1f} | {len(g['seeds'])} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.baselines.summary", description=__doc__.split("\n\n")[0])
+    parser.add_argument("folder", type=Path, help="a folder of baseline run directories")
+    parser.add_argument("--last", type=int, default=10, help="training episodes averaged at the end (default 10)")
+    args = parser.parse_args(argv)
+    try:
+        summary = summarize(args.folder, args.last)
+        write_json(args.folder / "summary.json", summary)
+    except (InputError, OSError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(table(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

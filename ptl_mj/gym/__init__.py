@@ -1,0 +1,23 @@
+"""Gymnasium environments of the ``ptl_arm`` reaches; importing this module registers them.
+
+>>> import gymnasium, ptl_mj.gym
+>>> env = gymnasium.make("ptl_mj/ReachStable-v0", duration=2.0, phased=False)
+
+or, without importing first, ``gymnasium.make("ptl_mj.gym:ptl_mj/ReachStable-v0")`` (Gymnasium's
+``module:id`` form imports the module). Every keyword goes to :class:`ReachEnv`, and what it does
+not take to the task. Needs the ``gym`` extra (``pip install 'ptl-mj[gym]'``).
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+from ptl_mj.gym.env import OBSERVATION_SIZE, OBSERVATION_SLICES, REWARDS, ReachEnv
+
+IDS = {"ptl_mj/ReachStable-v0": "reach_stable", "ptl_mj/ReachUnstable-v0": "reach_unstable"}
+
+for _id, _task in IDS.items():
+    if _id not in registry:
+        register(id=_id, entry_point="ptl_mj.gym.env:ReachEnv", kwargs={"task": _task})
+
+__all__ = ["IDS", "OBSERVATION_SIZE", "OBSERVATION_SLICES", "REWARDS", "ReachEnv"]

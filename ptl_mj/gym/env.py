@@ -1,0 +1,253 @@
+"""The ``ptl_arm`` reaches as Gymnasium environments: a thin wrapper over :mod:`ptl_mj.suite`.
+
+Why a wrapper of ours and not shimmy's ``DmControlCompatibilityV0``: shimmy registers only its
+own list of dm_control ids, returns the task's (4, 2) evaluation as the reward (Gymnasium wants
+a scalar), keeps the observation a dict and the actions in the task's [0, 1], so it would need
+three wrappers of ours on top of it anyway; one class over ``ptl_mj.suite.load`` is less code,
+one dependency fewer, and reads the task's noise-free state through its public accessors.
+"""
+
+from __future__ import annotations
+
+import atexit
+import math
+import weakref
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from ptl_mj import suite
+
+REWARDS = ("tracking", "hand", "evaluation")
+_OBSERVATION = (  # (key of the dm_control observation, size, low, high): the flat Box in this order
+    ("joint_angles", 2, -np.inf, np.inf), ("joint_velocities", 2, -np.inf, np.inf),
+    ("target", 2, -np.inf, np.inf), ("target_velocity", 2, -np.inf, np.inf), ("error", 2, -np.inf, np.inf),
+    ("activation", 4, 0.0, 1.0), ("excitation", 4, 0.0, 1.0), ("tendon_force", 4, 0.0, np.inf))
+OBSERVATION_SLICES = {}  # key -> slice of the flat observation
+_start = 0
+for _key, _size, _, _ in _OBSERVATION:
+    OBSERVATION_SLICES[_key] = slice(_start, _start + _size)
+    _start += _size
+OBSERVATION_SIZE = _start
+_RENDERING = weakref.WeakSet()  # environments holding a GL renderer, closed at exit (see _close_renderers)
+
+
+class ReachEnv(gymnasium.Env):
+    r"""## Description
+
+    A two-joint arm driven by four Thelen muscles reaches from a start posture to a goal along
+    a constant-velocity joint trajectory in T = duration / 1 ms steps (SPEC §3), tracking the
+    task's phased target θ_T(t) (eq. 13), whose phase d the task updates after every episode
+    (eq. 16-17). Ids: ``ptl_mj/ReachStable-v0`` (start hanging at rest, θ = (0, 0)) and
+    ``ptl_mj/ReachUnstable-v0`` (start θ = (1.0, 0.2) rad, where gravity pulls the arm down).
+
+    ## Action Space
+
+    ``Box(0, 1, (4,), float32)``: muscle excitations u; ``Box(-1, 1, (4,), float32)`` with
+    ``symmetric_actions=True``, mapped to u = (a + 1) / 2. Values outside are clipped; NaN raises.
+
+    | Num | Action                                  | Min | Max | Unit |
+    |-----|-----------------------------------------|-----|-----|------|
+    | 0   | excitation of the shoulder flexor       | 0   | 1   | 1    |
+    | 1   | excitation of the shoulder extensor     | 0   | 1   | 1    |
+    | 2   | excitation of the elbow flexor          | 0   | 1   | 1    |
+    | 3   | excitation of the elbow extensor        | 0   | 1   | 1    |
+
+    Execution noise (eq. 30) is added to u inside the task when ``execution_noise`` is on.
+
+    ## Observation Space
+
+    ``Box(low, high, (22,), float64)``, the task's observation (``ptl_mj.suite.ptl_arm``) flattened
+    in this order (:data:`OBSERVATION_SLICES` names the slices). Angles and velocities carry sensor
+    noise (eq. 28-29) when ``sensor_noise`` is on; the reward never does.
+
+    | Num   | Observation                                        | Min  | Max | Unit  |
+    |-------|----------------------------------------------------|------|-----|-------|
+    | 0-1   | joint angles θ1 (shoulder), θ2 (elbow)             | -Inf | Inf | rad   |
+    | 2-3   | joint velocities θ̇1, θ̇2                            | -Inf | Inf | rad/s |
+    | 4-5   | phased target θ_T(t) (eq. 13)                      | -Inf | Inf | rad   |
+    | 6-7   | target velocity θ̇_T (0 once the target is the end) | -Inf | Inf | rad/s |
+    | 8-9   | error θ_T − θ (of the observed angles)             | -Inf | Inf | rad   |
+    | 10-13 | muscle activations ā (muscle order of the actions) | 0    | 1   | 1     |
+    | 14-17 | excitation applied in the last step (after noise)  | 0    | 1   | 1     |
+    | 18-21 | tendon forces F^T                                  | 0    | Inf | N     |
+
+    ## Rewards
+
+    After each step t = 1..T, from the true (noise-free) state θ_R(t), θ̇_R(t) against the current
+    phased target θ_T(t), θ̇_T(t); ``reward=`` picks one:
+
+    - ``"tracking"`` (default): r = −‖θ_T(t) − θ_R(t)‖₂ in rad. Its episode mean is −ē_R, the
+      task's ``actual_error`` (eq. 15), so the return is −T·ē_R.
+    - ``"hand"``: r = −‖h(θ_T(t)) − h(θ_R(t))‖₂ in m, h the hand position (x, z) of a posture.
+    - ``"evaluation"``: r = −Σ_i Σ_j E_{i,j}(t), minus the sum of the paper's eight evaluations
+      (eq. 20-21: E(e) = p·exp(m·min(|e|, e0)²) + k of e = (θ_T − θ_R) + κ·(θ̇_T − θ̇_R); per muscle
+      the action that removes the error scores E(e), the other E(0)), in [−8·E_max, −8·(p + k)].
+      The paper's evaluations rate the two actions of each muscle, not the state: their sum is
+      Σ_i (E(e_j(i)) + E(0)), which grows with the error whatever the agent did, so as one scalar
+      it is a cost and enters with a minus sign.
+
+    ``info`` holds every part at every step: ``tracking_error`` (rad, ‖θ_T − θ_R‖), ``hand_error``
+    (m, ‖h(θ_T) − h(θ_R)‖), ``evaluation`` ((4, 2), E_{i,j}) and ``d`` (the episode's phase; at its
+    last step the next episode's, after eq. 16-17). At the last step also ``episode_metrics``: the
+    task's ``episode_metrics()`` (ē_T, ē_R, hand errors against the precise trajectory, ``next_d``)
+    plus ``mean_excitation`` (the mean of the clipped actions u over steps and muscles).
+
+    ## Starting State
+
+    At rest at the task's start posture with the muscles at the equilibrium of zero excitation,
+    every episode the same; only the sensor and execution noise are drawn (from the task's
+    random state, reseeded by ``reset(seed=...)``).
+
+    ## Episode End
+
+    Never terminates. Truncates after T = duration / 1 ms steps (``truncated=True``); the phase
+    schedule then updates d (eq. 16-17) for the next episode. Step again only after ``reset()``.
+    ``reset()`` in the middle of an episode abandons it without updating d.
+
+    ## Arguments
+
+    ``gymnasium.make("ptl_mj/ReachStable-v0", duration=2.0, phased=False, reward="hand")``:
+
+    | Parameter           | Type  | Default      | Description                                          |
+    |---------------------|-------|--------------|------------------------------------------------------|
+    | `reward`            | str   | `"tracking"` | one of ``"tracking"``, ``"hand"``, ``"evaluation"``  |
+    | `symmetric_actions` | bool  | `False`      | actions in [−1, 1] instead of [0, 1]                 |
+    | `render_mode`       | str   | `None`       | ``"rgb_array"``: ``render()`` returns H × W × 3 uint8|
+    | `width`, `height`   | int   | 640, 480     | ``render()``'s picture in pixels                     |
+    | `camera`            | str   | `"side"`     | a camera of ``models/arm.xml`` (``"side"``, ``"wide"``) |
+    | any task keyword    |       | the task's   | passed to the task unchanged: ``goal``, ``goal_joint_angles``, ``duration``, ``phased``, ``initial_d``, ``phase_rule``, ``sensor_noise``, ``execution_noise``, ``p``, ``m``, ``k``, ``e0``, ``kappa``, ``random`` (see ``help(ptl_mj.suite.ptl_arm.reach_stable)``) |
+
+    The task's phase d persists across episodes: it is the curriculum. ``reset(seed=s)`` reseeds
+    the noise only; a fresh environment made with the same arguments and reset with the same
+    seeds gives the same episodes bit for bit for the same actions.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, task: str = "reach_stable", reward: str = "tracking", symmetric_actions: bool = False,
+                 render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "side",
+                 **task_kwargs: Any):
+        if reward not in REWARDS:
+            raise ValueError(f"reward must be one of {', '.join(map(repr, REWARDS))}, got {reward!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.task_name, self.reward_name = task, reward
+        self.symmetric_actions = bool(symmetric_actions)
+        self.render_mode = render_mode
+        self._render_size, self._camera = (int(height), int(width)), camera
+        self._view = None
+        self._env = suite.load("ptl_arm", task, task_kwargs=task_kwargs)
+        self.task, self.physics = self._env.task, self._env.physics
+        self._links = self.physics.link_lengths()
+        low = 0.0 if not self.symmetric_actions else -1.0
+        self.action_space = spaces.Box(low, 1.0, (4,), np.float32)
+        self.observation_space = spaces.Box(
+            np.concatenate([np.full(size, lo) for _, size, lo, _ in _OBSERVATION]),
+            np.concatenate([np.full(size, hi) for _, size, _, hi in _OBSERVATION]), dtype=np.float64)
+        self._needs_reset = True
+        self._actions = np.zeros((self.task.steps, 4))  # the episode's excitations u before clipping
+        self._activation = np.zeros(4)
+
+    # -- Gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.task.random.seed(seed)  # the task's noise draws (RandomState.seed reseeds in place)
+        obs = self._env.reset().observation
+        self._needs_reset = False
+        self._activation = obs["activation"]
+        return np.concatenate(tuple(obs.values())), {"d": self.task.d}
+
+    def step(self, action):
+        if self._needs_reset:
+            raise RuntimeError("the episode has ended (or not begun): call reset() before step()")
+        u = np.asarray(action, dtype=np.float64)
+        if self.symmetric_actions:
+            u = (u + 1.0) * 0.5
+        ts = self._env.step(u)  # checks the shape and NaN, clips to [0, 1]
+        self._actions[self.task.step_count - 1] = u
+        obs = ts.observation
+        self._activation = obs["activation"]
+        episode, t = self.task.episode, self.task.step_count
+        x1, x2 = episode.target[t].tolist()
+        y1, y2 = episode.theta[t].tolist()
+        tracking = math.hypot(x1 - y1, x2 - y2)
+        hand = self._hand_distance(x1, x2, y1, y2)
+        info = {"tracking_error": tracking, "hand_error": hand, "evaluation": ts.reward, "d": self.task.schedule.d}
+        if self.reward_name == "tracking":
+            reward = -tracking
+        elif self.reward_name == "hand":
+            reward = -hand
+        else:
+            reward = -float(ts.reward.sum())
+        truncated = ts.last()
+        if truncated:
+            self._needs_reset = True
+            metrics = self.task.episode_metrics()
+            metrics["mean_excitation"] = float(self._actions.clip(0.0, 1.0).mean())
+            info["episode_metrics"] = metrics
+            info["d"] = metrics["next_d"]
+        return np.concatenate(tuple(obs.values())), reward, False, truncated, info
+
+    def render(self):
+        """The arm now (H × W × 3 uint8): its posture, the target posture as a ghost arm, tendons
+        coloured by activation, the precise hand path and the hand's trail (:class:`ptl_mj.viz.scene.ArmView`)."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() without a render_mode: make the env with render_mode='rgb_array'")
+            return None
+        if self._view is None:
+            from ptl_mj.viz import gl, presets
+
+            gl.require_gl()
+            from ptl_mj.viz.scene import ArmView
+
+            h, w = self._render_size
+            self._view = ArmView(presets.from_dict({"camera": self._camera, "width": w, "height": h},
+                                                   name="gym"), h, w)
+            _RENDERING.add(self)
+        episode, t = self.task.episode, self.task.step_count
+        return self._view.draw(episode.theta[t], episode.target[t], self._activation,
+                               path=self.physics.hand_at(self.task.precise),
+                               trail=self.physics.hand_at(episode.theta[:t + 1]))
+
+    def close(self):
+        """Free the physics and the renderer (idempotent)."""
+        if self._view is not None:
+            self._view.close()
+            self._view = None
+        if getattr(self, "physics", None) is not None:
+            self.physics.free()
+            self.physics = None
+
+    # -- the curriculum
+    @property
+    def d(self) -> int:
+        """The task's current phase (forgetting factor d, steps)."""
+        return self.task.d
+
+    def set_phase(self, d: int) -> None:
+        """Set the phase d (1 ≤ d ≤ T) for the next episode, e.g. when resuming a run."""
+        if not self.task.schedule.phased and d != 1:
+            raise ValueError(f"this task has phased=False: d stays 1, got {d}")
+        if int(d) != d or not 1 <= d <= self.task.steps:
+            raise ValueError(f"d must be an integer in [1, T = {self.task.steps}], got {d!r}")
+        self.task.schedule.d = int(d)
+
+    def _hand_distance(self, a1, a2, b1, b2) -> float:
+        """‖h(a) − h(b)‖ in m for postures a, b (rad): :meth:`ptl_arm.Physics.hand_at` on scalars
+        (a tested twin; the array version costs a third of an ``env.step``)."""
+        l1, l2 = self._links
+        dx = l1 * (math.sin(a1) - math.sin(b1)) + l2 * (math.sin(a1 + a2) - math.sin(b1 + b2))
+        dz = l1 * (math.cos(b1) - math.cos(a1)) + l2 * (math.cos(b1 + b2) - math.cos(a1 + a2))
+        return math.hypot(dx, dz)
+
+
+@atexit.register
+def _close_renderers() -> None:
+    """Close renderers left open, while the GL library is still loaded: otherwise MuJoCo's
+    ``Renderer.__del__`` runs during interpreter shutdown and prints a traceback."""
+    for env in list(_RENDERING):
+        env.close()
