@@ -26,13 +26,17 @@ from ptl_mj.study import analysis
 
 
 def cells(directories) -> dict[str, list[Path]]:
-    """Cell name -> its run directories (seeds), over every experiment directory, in order."""
+    """Cell name -> its run directories (seeds), over every experiment directory, in order; a run
+    name seen in an earlier directory is not counted again (a rerun, kept for its trajectory)."""
     out: dict[str, list[Path]] = {}
+    seen = set()
     for directory in map(Path, directories):
         if not directory.is_dir():
             raise files.InputError(f"experiment directory not found: {directory}")
         for run in sorted(p for p in directory.iterdir() if (p / rundir.METRICS).is_file()):
-            out.setdefault(run.name.rsplit("-seed", 1)[0], []).append(run)
+            if run.name not in seen:
+                seen.add(run.name)
+                out.setdefault(run.name.rsplit("-seed", 1)[0], []).append(run)
     if not out:
         raise files.InputError(f"no runs (no metrics.csv) in {', '.join(map(str, directories))}")
     return out
@@ -101,17 +105,20 @@ def figures(table: dict, out: Path) -> list[Path]:
     return paths
 
 
-def measured(groups: dict[str, list[Path]]) -> dict:
-    """:func:`~ptl_mj.study.analysis.analyse` of each cell's first seed's trajectory, where present."""
+def measured(groups: dict[str, list[Path]], directories) -> dict:
+    """:func:`~ptl_mj.study.analysis.analyse` of the first recorded trajectory of each cell's runs
+    (in any of ``directories``: a rerun of a run whose trajectory is not committed counts)."""
     from ptl_mj import suite
 
     env = suite.load("ptl_arm", "reach_stable")
     try:
         out = {}
         for name, runs in groups.items():
-            path = runs[0] / rundir.TRAJECTORY
-            if path.is_file():
-                out[name] = {"run": runs[0].name, **analysis.analyse(rundir.load_trajectory(path), env.physics.hand_at)}
+            found = [Path(d) / r.name / rundir.TRAJECTORY for r in runs for d in directories]
+            path = next((p for p in found if p.is_file()), None)
+            if path is not None:
+                out[name] = {"run": str(path.parent), **analysis.analyse(rundir.load_trajectory(path),
+                                                                         env.physics.hand_at)}
         return out
     finally:
         env.physics.free()
@@ -128,7 +135,7 @@ def main(argv=None) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         files.atomic_write(args.out / "table.md", markdown(table))
         figures(table, args.out)
-        files.write_json(args.out / "analysis.json", measured(groups))
+        files.write_json(args.out / "analysis.json", measured(groups, args.experiments))
     except (files.InputError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
