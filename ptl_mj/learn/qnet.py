@@ -265,17 +265,24 @@ def backward_update(params, lay, work, lr, code):
 
 
 @numba.njit(cache=True, nogil=True)
-def td_step(params, lay, state, next_state, evaluation, gamma, lr, code, work, q_next):
-    """Eq. 22 in place: Q(s') into ``q_next``, then one SGD step on ½Σ(E + γ·Q(s') − Q(s))²;
-    returns the loss. No allocation: ``work`` (see :func:`layout`) and ``q_next`` are reused."""
+def forward_pair(params, lay, state, next_state, work, code, q_next):
+    """Q(s') into ``q_next``, then Q(s) left in ``work`` for the update; returns (where Q(s) is in
+    ``work``, where the TD targets go: past the last δ, see :func:`work_size`)."""
     n = lay.shape[0]
     n_q, q_at = lay[n - 1, N_OUT], lay[n - 1, X_AT] + lay[n - 1, N_IN]
     forward(params, lay, next_state, work, code)
     for i in range(n_q):
         q_next[i] = work[q_at + i]
     forward(params, lay, state, work, code)
-    target = lay[n - 1, D_AT] + n_q  # past the last δ (see work_size)
-    for i in range(n_q):
+    return q_at, lay[n - 1, D_AT] + n_q
+
+
+@numba.njit(cache=True, nogil=True)
+def td_step(params, lay, state, next_state, evaluation, gamma, lr, code, work, q_next):
+    """Eq. 22 in place: Q(s') into ``q_next``, then one SGD step on ½Σ(E + γ·Q(s') − Q(s))²;
+    returns the loss. No allocation: ``work`` (see :func:`layout`) and ``q_next`` are reused."""
+    _, target = forward_pair(params, lay, state, next_state, work, code, q_next)
+    for i in range(q_next.shape[0]):
         work[target + i] = evaluation[i] + gamma * q_next[i]
     return backward_update(params, lay, work, lr, code)
 
@@ -285,14 +292,8 @@ def conventional_td_step(params, lay, state, next_state, evaluation, chosen, gam
     """Q-learning on the taken actions (``chosen[i]`` 0: increase, 1: decrease muscle i): Q(s') into
     ``q_next``, then one SGD step on ½Σ_i(E_{i,a_i} + γ·max_a Q_{i,a}(s') − Q_{i,a_i}(s))²; the untaken
     actions' targets are their own Q(s), so they get no gradient. Returns the loss."""
-    n = lay.shape[0]
-    n_q, q_at = lay[n - 1, N_OUT], lay[n - 1, X_AT] + lay[n - 1, N_IN]
-    forward(params, lay, next_state, work, code)
-    for i in range(n_q):
-        q_next[i] = work[q_at + i]
-    forward(params, lay, state, work, code)
-    target = lay[n - 1, D_AT] + n_q
-    for m in range(n_q // 2):
+    q_at, target = forward_pair(params, lay, state, next_state, work, code, q_next)
+    for m in range(q_next.shape[0] // 2):
         best = max(q_next[2 * m], q_next[2 * m + 1])
         for a in range(2):
             i = 2 * m + a
