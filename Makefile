@@ -20,6 +20,8 @@ bench: setup
 	$(PY) -m ptl_mj.bench train
 	$(PY) -m ptl_mj.bench train --runs 8
 	$(PY) -m ptl_mj.bench render
+	$(PY) -m ptl_mj.bench sweep
+	$(PY) -m ptl_mj.bench gym
 
 # The paper's experiment and its figures (results/paper/, README "Results")
 paper: setup
