@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ptl_mj import rundir, suite
+from ptl_mj import rundir
 from ptl_mj.files import write_json
 from ptl_mj.learn import config as configs
 from ptl_mj.learn import train
@@ -309,30 +309,17 @@ def _refuse_repeats(exp, plan) -> None:
         seen[key] = directory
 
 
-def check_tasks(plan) -> None:
-    """Build every run's task once (the task factories check their values), so a bad value stops
-    the experiment before its first run."""
-    for directory, cfg in plan:
-        try:
-            env = suite.load("ptl_arm", cfg["task"]["name"], task_kwargs=configs.task_kwargs(cfg))
-        except (ValueError, TypeError) as err:
-            raise configs.ConfigError(f"run {directory}: {err}") from None
-        env.physics.free()
-
-
 def search_base(exp: dict, overrides: dict | None = None) -> list[tuple[int, dict]]:
     """A search's (seed, config) before the trial's parameters; every dimension of the space is
-    checked at its ends (or at each choice) and every task built once."""
+    checked at its ends (or at each choice), its task built by :func:`ptl_mj.learn.config.validate`."""
     _check_overrides(exp, overrides)
     name = exp["configs"][0]
     base = [(seed, resolve(exp, name, seed, None, overrides)) for seed in exp["seeds"]]
     _refuse_repeats(exp, [(f"seed{s}", c) for s, c in base])
-    check_tasks([(f"{Path(name).name}-seed{s}", c) for s, c in base])
     for key, (kind, args) in exp["search"]["space"].items():
-        for value in args:
-            cfg = trial_config(base[0][1], {key: value},
-                               source=f"{exp.get('path', exp['name'])}: experiment.search.space.{key} = {value!r}")
-            check_tasks([(f"{key} = {value!r}", cfg)])
+        for value in args:  # a resolved config has had its task built (config.validate)
+            trial_config(base[0][1], {key: value},
+                         source=f"{exp.get('path', exp['name'])}: experiment.search.space.{key} = {value!r}")
     return base
 
 
@@ -356,7 +343,6 @@ def run(exp: dict, out, overrides=None, resume=False, force=False, threads=None,
     not begun start."""
     out = Path(out)
     plan = runs(exp, overrides)
-    check_tasks(plan)
     for directory, cfg in plan:  # check every run directory before any work
         train.prepare_run(out / directory, cfg, resume=resume and begun(out / directory), force=force, dry_run=True)
     threads = threads or exp["threads"]

@@ -428,7 +428,6 @@ def prepare(exp: dict, out, overrides=None, resume=False, force=False, address=N
                  done={n: K * len(base) for n in done})
     else:
         plan = experiment.runs(exp, overrides)
-        experiment.check_tasks(plan)
         for directory, cfg in plan:
             train.prepare_run(out / directory, cfg, resume=resume and experiment.begun(out / directory),
                               force=force, dry_run=True)
