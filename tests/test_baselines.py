@@ -61,6 +61,28 @@ def test_same_seed_same_run(tmp_path):
     np.testing.assert_array_equal(ta["excitation"], tb["excitation"])
 
 
+def test_subproc_envs_give_the_same_run_as_in_process(tmp_path):
+    two = ["--set", "envs=2", "--phased"]
+    (a, out_a), (b, out_b) = train(tmp_path, "dummy", *two), train(tmp_path, "subproc", *two, "--subproc")
+    assert a == b == 0
+    rows = rundir.read_metrics(out_a)
+    assert len(rows) >= 4 and without_wall(rows) == without_wall(rundir.read_metrics(out_b))
+    ta, tb = (rundir.load_trajectory(o / rundir.TRAJECTORY) for o in (out_a, out_b))
+    np.testing.assert_array_equal(ta["excitation"], tb["excitation"])
+
+
+def test_a_second_writer_is_refused_and_changes_nothing(tmp_path, capsys):
+    out = tmp_path / "run"
+    with rundir.RunLock(out):
+        code, _ = train(tmp_path, "run")
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and str(out) in err and len(err.strip().splitlines()) == 1
+    assert not rundir.holds_run(out)  # nothing written but the lock
+    code, _ = train(tmp_path, "run")  # the lock is released: a fresh run starts in the same directory
+    assert code == 0 and (out / "evaluation.json").is_file()
+
+
 def test_sac_run_with_action_repeat(tmp_path, capsys):
     code, out = train(tmp_path, "sac", "--set", "action_repeat=5", "--no-noise", algo="sac", steps=250)
     assert code == 0

@@ -51,6 +51,8 @@ def main(argv=None) -> int:
                         help="training episodes between checkpoints (default 1)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     parser.add_argument("--force", action="store_true", help="overwrite a run in --out")
+    parser.add_argument("--subproc", action="store_true",
+                        help="step the envs (baselines.envs) in worker processes (SB3 SubprocVecEnv); same results")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     args = parser.parse_args(argv)
     try:
@@ -68,7 +70,7 @@ def main(argv=None) -> int:
                             raw=raw, source=str(args.config or "--set"))
         check_task(cfg, str(args.config or "[task]"))
         result = train(cfg, args.out, resume=args.resume, force=args.force, progress=not args.quiet,
-                       checkpoint_every=args.checkpoint_every)
+                       checkpoint_every=args.checkpoint_every, subproc=args.subproc)
     except (InputError, RunError, OutputError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -109,11 +109,12 @@ def _load_agent(cfg: dict, path: Path, env):
     return (PPO if cfg["baselines"]["algo"] == "ppo" else SAC).load(path, env=env, device="cpu")
 
 
-def _vec_env(cfg: dict, normalizer: Path | None = None):
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+def _vec_env(cfg: dict, normalizer: Path | None = None, subproc: bool = False):
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
     b = cfg["baselines"]
-    vec = DummyVecEnv([lambda: make_env(cfg)] * b["envs"])
+    fns = [lambda: make_env(cfg)] * b["envs"]
+    vec = SubprocVecEnv(fns, start_method="forkserver") if subproc else DummyVecEnv(fns)
     if not (b["normalize_obs"] or b["normalize_reward"]):
         return vec
     if normalizer is not None and normalizer.is_file():
@@ -157,7 +158,7 @@ def prepare_run(out: Path, cfg: dict, resume: bool, force: bool) -> dict | None:
                 raise RunError(f"{out / STATE} is corrupt ({err})") from None
             if not (out / MODEL).is_file():
                 raise RunError(f"{out / STATE} has no {MODEL} beside it")
-    elif out.is_dir() and any(out.iterdir()) and not force:
+    elif rundir.holds_run(out) and not force:
         raise RunError(f"{out} already holds a run; pass --resume to continue it or --force to overwrite it")
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -238,14 +239,25 @@ class _Run:
 
 
 def train(cfg: dict, out, resume: bool = False, force: bool = False, progress: bool = True,
-          checkpoint_every: int = 1) -> dict:
-    """Train ``cfg`` in ``out`` (or continue it); returns the evaluation episode's metrics."""
+          checkpoint_every: int = 1, subproc: bool = False) -> dict:
+    """Train ``cfg`` in ``out`` (or continue it); returns the evaluation episode's metrics.
+
+    ``out`` is locked while it runs (:class:`ptl_mj.rundir.RunLock`): a second writer fails at once.
+    ``subproc`` steps the ``envs`` environments in worker processes (SB3's ``SubprocVecEnv``)
+    instead of in this one (``DummyVecEnv``); the results are the same either way."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise RunError(f"--out {out} exists and is not a directory")
+    with rundir.RunLock(out):
+        return _train(cfg, out, resume, force, progress, checkpoint_every, subproc)
+
+
+def _train(cfg, out, resume, force, progress, checkpoint_every, subproc) -> dict:
     import torch
 
-    out = Path(out)
     state = prepare_run(out, cfg, resume, force)
     torch.set_num_threads(1)  # reproducible, and one core per run
-    vec = _vec_env(cfg, out / NORMALIZER if state else None)
+    vec = _vec_env(cfg, out / NORMALIZER if state else None, subproc)
     run = _Run(cfg, out, vec)
     try:
         rows, done = [], 0
