@@ -26,7 +26,7 @@ from ptl_mj.files import InputError, parse_toml
 
 ALGOS = ("ppo", "sac")
 TASKS = ("reach_stable", "reach_unstable")
-# SB3's defaults except where a trial on reach_stable (seed 0, 100k samples; /work/notes/baselines.md)
+# SB3's defaults except where a trial on reach_stable (seed 0, 100k samples; results/baselines/TUNING.md)
 # did better: action_repeat 10 (both), PPO's actions in [0, 1] and n_steps 512 agent steps
 COMMON = {
     "reward": "tracking",  # ptl_mj.gym.ReachEnv's reward=: tracking (rad), hand (m), evaluation
