@@ -214,3 +214,24 @@ def test_resume_continues_an_experiment_begun_in_part(tmp_path):
     for directory in plan:
         whole = rundir.read_metrics(tmp_path / "whole" / directory)
         assert strip(rundir.read_metrics(part / directory)) == strip(whole), directory
+
+
+def test_every_bundled_config_loads_and_the_study_names_its_cells_once():
+    """Each shipped TOML (run, experiment, search) validates with every run it plans; the study's
+    experiments (read together by ``python -m ptl_mj.study``, which keys cells by run name) plan no
+    run name twice, except the literal reruns it reads first from ``results/paper``."""
+    root = configs.config_dir()
+    study = {}
+    for path in sorted(root.rglob("*.toml")):
+        name = path.relative_to(root).with_suffix("").as_posix()
+        if not experiment.is_experiment(name):
+            configs.load(name)
+            continue
+        exp = experiment.load(name)
+        plan = experiment.search_base(exp) if exp.get("search") else experiment.runs(exp)
+        assert plan, name
+        if name.startswith("study_") and name != "study_literal":
+            study[name] = {run for run, _ in plan}
+    assert len(study) >= 6
+    names = [run for runs in study.values() for run in runs]
+    assert len(names) == len(set(names)), "two study experiments plan the same run name"
