@@ -60,9 +60,11 @@ def summarize(folder, last: int = 10) -> dict:
 
 
 def table(summary: dict) -> str:
-    """README rows: one per group."""
-    lines = ["| method | task | mean hand error (cm) | final hand error (cm) | d | samples | wall (min) | seeds |",
-             "|---|---|---|---|---|---|---|---|"]
+    """README rows, one per group: the evaluation episode's errors and d, the mean hand error of the
+    last ``last_episodes`` training episodes; means over seeds [each seed]."""
+    lines = ["| method | task | mean hand error (cm) | final hand error (cm) | d | training, last episodes (cm) | "
+             "samples | wall (min) | seeds |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for g in summary["groups"].values():
         label = g["algo"].upper() + (", phased targets" if g["phased"] else "")
 
@@ -71,6 +73,7 @@ def table(summary: dict) -> str:
 
         lines.append(f"| {label} (`{g['name']}`) | `{g['task']}` | {cell(g['eval_mean_hand_error_cm'])} | "
                      f"{cell(g['eval_final_hand_error_cm'])} | {cell(g['eval_d'], '{:.0f}')} | "
+                     f"{cell(g['train_last_mean_hand_error_cm'])} | "
                      f"{g['samples']['mean']:,.0f} | {g['train_wall_s']['mean'] / 60:.1f} | {len(g['seeds'])} |")
     return "\n".join(lines)
 
