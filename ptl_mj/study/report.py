@@ -85,22 +85,28 @@ def figures(table: dict, out: Path) -> list[Path]:
     ax = fig.subplots()
     for y, name in enumerate(names):
         values = table[name]["mean_hand_error_cm"]
-        ax.plot(values, [y] * len(values), "o", color="tab:red" if name.startswith("ptl") else "tab:gray", alpha=0.7)
+        phased = max(table[name]["d_curve"]) > 1  # PTL: the phase d moved
+        ax.plot(values, [y] * len(values), "o", color="tab:red" if phased else "tab:gray", alpha=0.7)
         ax.plot([np.median(values)], [y], "|", color="k", markersize=14)
     ax.set_yticks(range(len(names)), names, fontsize=8)
     ax.invert_yaxis()
-    ax.set_xlabel("mean hand error, last iteration (cm); dots: seeds, bar: median")
+    ax.set_xlabel("mean hand error, last iteration (cm); dots: seeds (red: phased targets), bar: median")
     ax.grid(axis="x", alpha=0.3)
     paths = [_save(fig, out / "cells.png")]
-    fig = Figure(figsize=(8, 4.5))
-    ax = fig.subplots()
-    for name, row in table.items():
-        if max(row["d_curve"]) > 1:
-            ax.plot(np.arange(1, len(row["d_curve"]) + 1), row["d_curve"], label=name, lw=1)
-    ax.set_yscale("log")
-    ax.set_xlabel("iteration")
-    ax.set_ylabel("d (steps), median over seeds")
-    ax.legend(fontsize=7, ncol=2)
+    phased = {name: row for name, row in table.items() if max(row["d_curve"]) > 1}
+    panels = [("reaches", {n: r for n, r in phased.items() if not n.startswith("p2p")}),
+              ("point to point", {n: r for n, r in phased.items() if n.startswith("p2p")})]
+    panels = [(title, rows) for title, rows in panels if rows]
+    fig = Figure(figsize=(6.5 * len(panels), 6))
+    for ax, (title, rows) in zip(np.atleast_1d(fig.subplots(1, len(panels), sharey=True)), panels):
+        for i, (name, row) in enumerate(rows.items()):
+            ax.plot(np.arange(1, len(row["d_curve"]) + 1), row["d_curve"], label=name, lw=1.2,
+                    color=f"C{i % 10}", ls=("-", "--", ":")[i // 10 % 3])
+        ax.set_yscale("log")
+        ax.set_title(title)
+        ax.set_xlabel("iteration")
+        ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.12))
+    fig.axes[0].set_ylabel("d (steps), median over seeds")
     paths.append(_save(fig, out / "d.png"))
     return paths
 
