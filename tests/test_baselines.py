@@ -124,3 +124,23 @@ def test_bad_settings_are_one_error_line(tmp_path, capsys, args, message):
     err = capsys.readouterr().err
     assert code == 2 and message in err and err.startswith("error: ") and "Traceback" not in err
     assert not out.exists()
+
+
+def test_evaluate_replays_a_phased_policy_on_the_precise_trajectory(tmp_path, capsys):
+    code, out = train(tmp_path, "ppo_phased", "--phased")
+    assert code == 0
+    trained = json.loads((out / "evaluation.json").read_text())
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert cli.main(["--evaluate", str(out)]) == 0
+    assert f"{out}: at d = 1" in capsys.readouterr().out
+    at_d1 = json.loads((out / "evaluation_d1.json").read_text())
+    assert at_d1["d"] == 1 and trained["d"] > 1 and at_d1["allowed_error"] == 0.0
+    assert at_d1["mean_hand_error_cm"] != trained["mean_hand_error_cm"]
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.name in before} == before
+    assert cli.main(["--evaluate", str(out)]) == 0  # deterministic: the same episode again
+    assert json.loads((out / "evaluation_d1.json").read_text()) == at_d1
+    assert summary.main([str(tmp_path)]) == 0
+    group = json.loads((tmp_path / "summary.json").read_text())["groups"]["ppo_phased/reach_stable"]
+    assert group["eval_d1_mean_hand_error_cm"]["values"] == [at_d1["mean_hand_error_cm"]]
+    assert cli.main(["--evaluate", str(tmp_path / "missing")]) == 2
+    assert "holds no finished baseline run" in capsys.readouterr().err

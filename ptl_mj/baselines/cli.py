@@ -4,6 +4,10 @@ Trains a Stable-Baselines3 agent on the task's Gymnasium environment (:mod:`ptl_
 a run directory that ``python -m ptl_mj.figures`` and ``python -m ptl_mj.render`` read
 (:mod:`ptl_mj.baselines.train`). ``--config FILE`` and ``--set KEY=VALUE`` change the agent's settings
 (:mod:`ptl_mj.baselines.config`); the last line printed is the evaluation episode's metrics as JSON.
+
+``python -m ptl_mj.baselines --evaluate DIR [DIR ...] [--d D]`` replays each finished run's
+trained policy for one deterministic episode at phase D (default 1, the precise trajectory) and
+writes ``DIR/evaluation_d<D>.json`` (:func:`ptl_mj.baselines.train.reevaluate`).
 """
 
 from __future__ import annotations
@@ -35,6 +39,28 @@ def _settings(pairs) -> dict:
     return out
 
 
+def _evaluate(argv) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.baselines --evaluate",
+                                     description="replay finished runs' policies at phase D")
+    parser.add_argument("--evaluate", nargs="+", type=Path, required=True, metavar="DIR", help="finished runs")
+    parser.add_argument("--d", type=int, default=1, help="the phase d of the episode (default 1: the precise trajectory)")
+    args = parser.parse_args(argv)
+    try:
+        from ptl_mj.baselines.train import reevaluate  # needs the gym extra
+    except ModuleNotFoundError as err:
+        print(f"error: the baselines need the gym extra ({err}); pip install 'ptl-mj[gym]'", file=sys.stderr)
+        return 2
+    try:
+        for run in args.evaluate:
+            metrics = reevaluate(run, args.d)
+            print(f"{run}: at d = {args.d}, mean hand error {metrics['mean_hand_error_cm']:.3f} cm, "
+                  f"final {metrics['final_hand_error_cm']:.3f} cm")
+    except (InputError, RunError, OutputError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.baselines", description=__doc__.split("\n\n")[0])
     parser.add_argument("--algo", required=True, choices=configs.ALGOS)
@@ -54,6 +80,10 @@ def main(argv=None) -> int:
     parser.add_argument("--subproc", action="store_true",
                         help="step the envs (baselines.envs) in worker processes (SB3 SubprocVecEnv); same results")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
+    if argv is None:
+        argv = sys.argv[1:]
+    if "--evaluate" in argv:
+        return _evaluate(argv)
     args = parser.parse_args(argv)
     try:
         from ptl_mj.baselines.train import check_task, train  # needs the gym extra

@@ -3,7 +3,9 @@ a Markdown table (stdout).
 
 Per group (config name and task): the runs' seeds, samples and training wall time; of the
 deterministic evaluation episode after training, the mean and final hand error against the precise
-trajectory (cm) and the phase d; of training, the mean hand error of the last ``--last`` episodes.
+trajectory (cm) and the phase d; where every run has one, the same of the trained policy at d = 1
+(``python -m ptl_mj.baselines --evaluate RUN``); of training, the mean hand error of the last
+``--last`` episodes.
 Means are over seeds, with every seed's value listed beside them.
 """
 
@@ -18,6 +20,8 @@ import numpy as np
 
 from ptl_mj.baselines import config as configs
 from ptl_mj.baselines.train import EVALUATION
+
+EVALUATION_D1 = "evaluation_d1.json"  # python -m ptl_mj.baselines --evaluate RUN: the policy at d = 1
 from ptl_mj.files import InputError, read_text, write_json
 from ptl_mj.rundir import CONFIG, read_metrics
 
@@ -38,7 +42,8 @@ def summarize(folder, last: int = 10) -> dict:
         cfg = configs.loads(read_text(run / CONFIG), str(run / CONFIG))
         evaluation = json.loads(read_text(run / EVALUATION))
         rows = read_metrics(run)
-        groups.setdefault(f"{cfg['name']}/{cfg['task']['name']}", []).append((run, cfg, evaluation, rows))
+        at_d1 = json.loads(read_text(run / EVALUATION_D1)) if (run / EVALUATION_D1).is_file() else None
+        groups.setdefault(f"{cfg['name']}/{cfg['task']['name']}", []).append((run, cfg, evaluation, rows, at_d1))
     out = {"last_episodes": last, "groups": {}}
     for key, members in sorted(groups.items()):
         name, task = key.split("/")
@@ -54,6 +59,9 @@ def summarize(folder, last: int = 10) -> dict:
             "eval_d": _stats([m[2]["d"] for m in members]),
             "train_last_mean_hand_error_cm": _stats([np.mean([r["mean_hand_error_cm"] for r in m[3][-last:]])
                                                      for m in members]),
+            **({"eval_d1_mean_hand_error_cm": _stats([m[4]["mean_hand_error_cm"] for m in members]),
+                "eval_d1_final_hand_error_cm": _stats([m[4]["final_hand_error_cm"] for m in members])}
+               if all(m[4] is not None for m in members) else {}),
             "settings": members[0][1]["baselines"],
         }
     return out
@@ -62,9 +70,9 @@ def summarize(folder, last: int = 10) -> dict:
 def table(summary: dict) -> str:
     """README rows, one per group: the evaluation episode's errors and d, the mean hand error of the
     last ``last_episodes`` training episodes; means over seeds [each seed]."""
-    lines = ["| method | task | mean hand error (cm) | final hand error (cm) | d | training, last episodes (cm) | "
-             "samples | wall (min) | seeds |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| method | task | mean hand error (cm) | final hand error (cm) | d | at d = 1: mean (cm) | "
+             "training, last episodes (cm) | samples | wall (min) | seeds |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for g in summary["groups"].values():
         label = g["algo"].upper() + (", phased targets" if g["phased"] else "")
 
@@ -73,6 +81,7 @@ def table(summary: dict) -> str:
 
         lines.append(f"| {label} (`{g['name']}`) | `{g['task']}` | {cell(g['eval_mean_hand_error_cm'])} | "
                      f"{cell(g['eval_final_hand_error_cm'])} | {cell(g['eval_d'], '{:.0f}')} | "
+                     f"{cell(g['eval_d1_mean_hand_error_cm']) if 'eval_d1_mean_hand_error_cm' in g else '–'} | "
                      f"{cell(g['train_last_mean_hand_error_cm'])} | "
                      f"{g['samples']['mean']:,.0f} | {g['train_wall_s']['mean'] / 60:.1f} | {len(g['seeds'])} |")
     return "\n".join(lines)

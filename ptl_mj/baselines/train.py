@@ -14,6 +14,8 @@ file                    contents
 ``state.json``          the resume point: agent steps done, metrics rows, each env's phase d
 ``trajectory.npz``      one deterministic evaluation episode after training (``figures``, ``render``)
 ``evaluation.json``     that episode's metrics, samples and wall time
+``evaluation_d1.json``  (:func:`reevaluate`) the trained policy's episode at another phase, here
+                        d = 1: a phased run's policy on the precise trajectory
 ======================  =======================================================================
 
 A checkpoint (model, normaliser, buffer, then ``state.json`` last) is written after every
@@ -319,3 +321,23 @@ def evaluate(cfg: dict, model, vec, d: int) -> tuple[dict, dict]:
         return metrics, traj
     finally:
         env.close()
+
+
+def reevaluate(out, d: int = 1) -> dict:
+    """The deterministic evaluation episode of the finished run in ``out`` at phase ``d`` (d = 1:
+    the precise trajectory, what a phased run's curriculum leads to), written to
+    ``evaluation_d<d>.json``; the run's other files are not touched. Holds the run's lock."""
+    out = Path(out)
+    if not (out / EVALUATION).is_file() or not (out / MODEL).is_file():
+        raise RunError(f"{out} holds no finished baseline run (no {EVALUATION} and {MODEL})")
+    cfg = configs.loads(read_text(out / CONFIG), str(out / CONFIG))
+    if not cfg["task"]["phased"] and d != 1:
+        raise RunError(f"{out} was trained with phased = false: its only phase is d = 1, got {d}")
+    with rundir.RunLock(out):
+        vec = _vec_env(cfg, out / NORMALIZER)
+        try:
+            metrics, _ = evaluate(cfg, _load_agent(cfg, out / MODEL, vec), vec, d=d)
+        finally:
+            vec.close()
+        write_json(out / f"evaluation_d{d}.json", metrics)
+    return metrics
