@@ -62,7 +62,9 @@ def _evaluate(argv) -> int:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ptl_mj.baselines", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.baselines", description=__doc__.split("\n\n")[0],
+                                     epilog="python -m ptl_mj.baselines --evaluate DIR [DIR ...] [--d D]: replay "
+                                            "finished runs' policies for one episode at phase D (default 1)")
     parser.add_argument("--algo", required=True, choices=configs.ALGOS)
     parser.add_argument("--task", default="reach_stable", choices=configs.TASKS)
     parser.add_argument("--phased", action="store_true", help="phased targets (eq. 13-17); default d = 1")
