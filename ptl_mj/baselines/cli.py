@@ -39,20 +39,28 @@ def _settings(pairs) -> dict:
     return out
 
 
+def _runner():
+    """:mod:`ptl_mj.baselines.train`, or None after one error line when the gym extra is missing."""
+    try:
+        from ptl_mj.baselines import train
+    except ModuleNotFoundError as err:
+        print(f"error: the baselines need the gym extra ({err}); pip install 'ptl-mj[gym]'", file=sys.stderr)
+        return None
+    return train
+
+
 def _evaluate(argv) -> int:
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.baselines --evaluate",
                                      description="replay finished runs' policies at phase D")
     parser.add_argument("--evaluate", nargs="+", type=Path, required=True, metavar="DIR", help="finished runs")
     parser.add_argument("--d", type=int, default=1, help="the phase d of the episode (default 1: the precise trajectory)")
     args = parser.parse_args(argv)
-    try:
-        from ptl_mj.baselines.train import reevaluate  # needs the gym extra
-    except ModuleNotFoundError as err:
-        print(f"error: the baselines need the gym extra ({err}); pip install 'ptl-mj[gym]'", file=sys.stderr)
+    runner = _runner()
+    if runner is None:
         return 2
     try:
         for run in args.evaluate:
-            metrics = reevaluate(run, args.d)
+            metrics = runner.reevaluate(run, args.d)
             print(f"{run}: at d = {args.d}, mean hand error {metrics['mean_hand_error_cm']:.3f} cm, "
                   f"final {metrics['final_hand_error_cm']:.3f} cm")
     except (InputError, RunError, OutputError, ValueError) as err:
@@ -87,10 +95,8 @@ def main(argv=None) -> int:
     if "--evaluate" in argv:
         return _evaluate(argv)
     args = parser.parse_args(argv)
-    try:
-        from ptl_mj.baselines.train import check_task, train  # needs the gym extra
-    except ModuleNotFoundError as err:
-        print(f"error: the baselines need the gym extra ({err}); pip install 'ptl-mj[gym]'", file=sys.stderr)
+    runner = _runner()
+    if runner is None:
         return 2
     try:
         if args.checkpoint_every < 1:
@@ -100,8 +106,8 @@ def main(argv=None) -> int:
             raw[table] = {**raw.get(table, {}), **values}
         cfg = configs.build(args.algo, args.task, args.phased, args.steps, args.seed, noise=not args.no_noise,
                             raw=raw, source=str(args.config or "--set"))
-        check_task(cfg, str(args.config or "[task]"))
-        result = train(cfg, args.out, resume=args.resume, force=args.force, progress=not args.quiet,
+        runner.check_task(cfg, str(args.config or "[task]"))
+        result = runner.train(cfg, args.out, resume=args.resume, force=args.force, progress=not args.quiet,
                        checkpoint_every=args.checkpoint_every, subproc=args.subproc)
     except (InputError, RunError, OutputError) as err:
         print(f"error: {err}", file=sys.stderr)
