@@ -10,6 +10,7 @@ one dependency fewer, and reads the task's noise-free state through its public a
 from __future__ import annotations
 
 import atexit
+import inspect
 import math
 import weakref
 from typing import Any
@@ -19,6 +20,8 @@ import numpy as np
 from gymnasium import spaces
 
 from ptl_mj import suite
+from ptl_mj.suite import ptl_arm
+from ptl_mj.suite.ptl_arm import TaskArgumentError
 
 REWARDS = ("tracking", "hand", "evaluation")
 _OBSERVATION = (  # (key of the dm_control observation, size, low, high): the flat Box in this order
@@ -32,6 +35,40 @@ for _key, _size, _, _ in _OBSERVATION:
     _start += _size
 OBSERVATION_SIZE = _start
 _RENDERING = weakref.WeakSet()  # environments holding a GL renderer, closed at exit (see _close_renderers)
+
+
+_MAX_PIXELS = 16384  # render()'s width and height at most
+
+
+def check_keywords(task: str = "reach_stable", **keywords: Any) -> None:
+    """Type and range checks of :class:`ReachEnv`'s own keywords, and the names of the task's:
+    a :class:`~ptl_mj.suite.ptl_arm.TaskArgumentError` (a ``ValueError``, with ``.keyword``) naming
+    the first keyword that cannot be used. A bool keyword takes only ``True`` or ``False``; the
+    task checks its own values when it is built."""
+    if not isinstance(task, str) or task not in ptl_arm.SUITE:
+        raise TaskArgumentError("task", f"task must be one of {', '.join(map(repr, ptl_arm.SUITE))}, got {task!r}")
+    own = {"reward": "tracking", "symmetric_actions": False, "render_mode": None, "width": 640, "height": 480,
+           "camera": "side"}
+    allowed = set(inspect.signature(ptl_arm.SUITE[task]).parameters)
+    for key, value in keywords.items():
+        if key not in own and key not in allowed:
+            raise TaskArgumentError(key, f"{key}: unknown keyword of {task}; valid: "
+                                         f"{', '.join(list(own) + sorted(allowed))}")
+    values = {**own, **keywords}
+    if not isinstance(values["reward"], str) or values["reward"] not in REWARDS:
+        raise TaskArgumentError("reward", f"reward must be one of {', '.join(map(repr, REWARDS))}, "
+                                          f"got {values['reward']!r}")
+    for key in ("symmetric_actions", "phased"):
+        if key in values and not isinstance(values[key], (bool, np.bool_)):
+            raise TaskArgumentError(key, f"{key} must be True or False, got {values[key]!r}")
+    if values["render_mode"] is not None and values["render_mode"] not in ReachEnv.metadata["render_modes"]:
+        raise TaskArgumentError("render_mode", f"render_mode must be None or 'rgb_array', got {values['render_mode']!r}")
+    for key in ("width", "height"):
+        v = values[key]
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or not 1 <= v <= _MAX_PIXELS:
+            raise TaskArgumentError(key, f"{key} must be an integer in [1, {_MAX_PIXELS}], got {v!r}")
+    if not isinstance(values["camera"], str):
+        raise TaskArgumentError("camera", f"camera must be a camera's name, got {values['camera']!r}")
 
 
 class ReachEnv(gymnasium.Env):
@@ -130,16 +167,18 @@ class ReachEnv(gymnasium.Env):
     def __init__(self, task: str = "reach_stable", reward: str = "tracking", symmetric_actions: bool = False,
                  render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "side",
                  **task_kwargs: Any):
-        if reward not in REWARDS:
-            raise ValueError(f"reward must be one of {', '.join(map(repr, REWARDS))}, got {reward!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        check_keywords(task, reward=reward, symmetric_actions=symmetric_actions, render_mode=render_mode,
+                       width=width, height=height, camera=camera, **task_kwargs)
         self.task_name, self.reward_name = task, reward
-        self.symmetric_actions = bool(symmetric_actions)
+        self.symmetric_actions = symmetric_actions
         self.render_mode = render_mode
-        self._render_size, self._camera = (int(height), int(width)), camera
+        self._render_size, self._camera = (height, width), camera
         self._view = None
-        self._env = suite.load("ptl_arm", task, task_kwargs=task_kwargs)
+        try:
+            self._env = suite.load("ptl_arm", task, task_kwargs=task_kwargs)
+        except TypeError as err:  # keywords that cannot go together (goal and goal_joint_angles)
+            named = tuple(k for k in task_kwargs if k in str(err)) or tuple(task_kwargs) or ("task",)
+            raise TaskArgumentError(named, str(err)) from None
         self.task, self.physics = self._env.task, self._env.physics
         self._links = self.physics.link_lengths()
         low = 0.0 if not self.symmetric_actions else -1.0
