@@ -2,9 +2,19 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup run test bench paper figures videos
+.PHONY: setup lock run test bench paper figures videos
 setup:
 	bash scripts/setup.sh
+
+# Refresh requirements/lock.txt (exact versions and hashes of every dependency, Linux x86_64,
+# Python 3.11) from pyproject.toml's ranges, with uv; then `make setup` installs it. TORCH_LINKS is
+# where the CPU build of torch lies (a folder, or https://download.pytorch.org/whl/cpu/torch/).
+TORCH_LINKS ?= /opt/wheels
+lock:
+	$(PY) -m pip install -q "uv>=0.9"
+	$(VENV)/bin/uv pip compile pyproject.toml requirements/torch-cpu.in --extra test --extra ray --extra gym \
+	    --generate-hashes --find-links $(TORCH_LINKS) --python-version 3.11 --python-platform x86_64-manylinux_2_28 \
+	    --no-header -q -o requirements/lock.txt
 
 # A second `make run` continues (or just reports) the run instead of refusing to overwrite it.
 RUN_DIR := runs/ptl_noise-seed0

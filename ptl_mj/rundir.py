@@ -7,6 +7,8 @@ file                contents
 ``metrics.csv``     one row per iteration, columns :data:`COLUMNS`
 ``checkpoint.pt``   the learner's state after the last completed iteration (torch, plain data)
 ``trajectory.npz``  one recorded episode, arrays :data:`TRAJECTORY_KEYS` (table below)
+``provenance.json`` what produced the run (:func:`ptl_mj.provenance.record`); ``resumed_by``
+                    lists the records of later processes that differed from it
 ``.lock``           the lock of the process writing the run (:class:`RunLock`); holds its PID
 ==================  ==========================================================================
 
@@ -39,6 +41,7 @@ from __future__ import annotations
 import collections
 import csv
 import io
+import json
 import os
 import pickle
 import re
@@ -46,11 +49,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ptl_mj.files import TEMP_PREFIX, InputError, atomic_write
+from ptl_mj.files import TEMP_PREFIX, InputError, atomic_write, write_json
 
 CONFIG, METRICS, CHECKPOINT, TRAJECTORY = "config.toml", "metrics.csv", "checkpoint.pt", "trajectory.npz"
+PROVENANCE = "provenance.json"
 LOCK = ".lock"
-RUN_FILES = (CONFIG, METRICS, CHECKPOINT, TRAJECTORY)
+RUN_FILES = (CONFIG, METRICS, CHECKPOINT, TRAJECTORY, PROVENANCE)
 COLUMNS = ("iteration", "d", "allowed_error", "actual_error", "mean_joint_error_rad", "mean_hand_error_cm",
            "final_hand_error_cm", "mean_excitation", "wall_s")
 TRAJECTORY_KEYS = ("t", "theta", "theta_target", "theta_precise", "excitation", "activation",
@@ -321,3 +325,35 @@ def _numeric_array_globals() -> list:
             pass
     reconstruct = np.zeros(1).__reduce__()[0]  # numpy's array rebuilder, by whatever module path it has
     return [reconstruct, np.ndarray, np.dtype, *numeric]
+
+
+# -- what produced the run
+
+def write_provenance(out, record: dict) -> None:
+    """Record ``record`` in ``OUT/provenance.json``: the first process's record stays, and each later
+    one that differs from it and from the last listed (other versions, CPU or commit) is appended
+    under ``resumed_by``, so a run continued elsewhere says so."""
+    path = Path(out) / PROVENANCE
+    try:
+        held = json.loads(path.read_text(encoding="utf-8"))
+        if not isinstance(held, dict) or not held.get("recorded"):
+            raise ValueError
+    except (OSError, ValueError):
+        write_json(path, record)
+        return
+    later = held.get("resumed_by", [])
+    last = later[-1] if later else {k: v for k, v in held.items() if k != "resumed_by"}
+    if last != record:
+        write_json(path, {**held, "resumed_by": [*later, record]})
+
+
+def read_provenance(out) -> dict:
+    """The run's provenance record, or :data:`ptl_mj.provenance.NOT_RECORDED`'s form for a run
+    written before runs recorded it (or whose file is unreadable)."""
+    try:
+        held = json.loads((Path(out) / PROVENANCE).read_text(encoding="utf-8"))
+        if isinstance(held, dict) and held.get("recorded"):
+            return held
+    except (OSError, ValueError):
+        pass
+    return {"recorded": False, "note": "the versions and CPU that produced this run were not recorded"}

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Set up a fresh Debian/Ubuntu machine (Python >= 3.10) for ptl-mj: Debian packages the
+# Set up a fresh Debian/Ubuntu machine (Python 3.11, x86_64: the lock's platform) for ptl-mj: Debian packages the
 # tests and renderer need, a virtual environment in .venv, and the Python packages.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,12 +29,25 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$PYTHON" -m venv "$VENV"
 fi
 py="$VENV/bin/python"
-"$py" -m pip install -q --upgrade pip 2>&1 | grep -v "^WARNING: Location" || true
-# The CPU build of torch; a bare `torch` requirement could pull a multi-GB CUDA build.
-if ! "$py" -c "import torch" 2>/dev/null; then
-  echo "setup: installing torch (CPU build)"
-  "$py" -m pip install -q "torch==2.13.0" 2>&1 | grep -v "^WARNING: Location" || true
+# Exact versions of every Python dependency, torch's CPU build included, from the committed lock
+# (requirements/lock.txt: hashes checked, nothing else resolved); then the package itself, editable,
+# without touching its dependencies. Reinstalled only when the lock changes (its hash is kept in the venv).
+lock=requirements/lock.txt
+stamp="$VENV/.ptl-mj-lock.sha256"
+want=$(sha256sum "$lock" pyproject.toml | sha256sum | cut -d' ' -f1)
+if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  echo "setup: installing the locked dependencies ($lock) and ptl-mj"
+  log=$(mktemp)
+  if ! "$py" -m pip install -q --require-hashes -r "$lock" >"$log" 2>&1; then
+    grep -v "^WARNING: Location" "$log" >&2
+    echo "setup: installing $lock failed (where pip does not find torch==2.13.0+cpu, set" \
+         "PIP_EXTRA_INDEX_URL=https://download.pytorch.org/whl/cpu and rerun)" >&2
+    exit 1
+  fi
+  if ! "$py" -m pip install -q --no-deps --no-build-isolation -e . >"$log" 2>&1; then
+    grep -v "^WARNING: Location" "$log" >&2; echo "setup: installing ptl-mj failed" >&2; exit 1
+  fi
+  rm -f "$log"
+  echo "$want" > "$stamp"
 fi
-echo "setup: installing ptl-mj and its test dependencies (extras test, ray, gym)"
-"$py" -m pip install -q -e ".[test,ray,gym]" 2>&1 | grep -v "^WARNING: Location" || true
 "$py" -c "import ptl_mj.physics.arm, opensim, torch, ray.tune, optuna, gymnasium, stable_baselines3, hypothesis" || { echo "setup: install failed" >&2; exit 1; }

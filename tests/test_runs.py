@@ -28,7 +28,7 @@ from ptl_mj.rundir import CHECKPOINT, CONFIG, METRICS, TRAJECTORY, RunError
 from ptl_mj.viz import viewer
 
 ROOT = Path(__file__).resolve().parents[1]
-RUN_FILES = (CONFIG, METRICS, CHECKPOINT, TRAJECTORY)
+RUN_FILES = rundir.RUN_FILES
 
 
 def small(iterations=3, duration=0.02, seed=0, name="ptl_noise"):
@@ -344,7 +344,7 @@ def check_consistent(run, whole, what):
 
 
 def test_a_crash_at_any_point_of_any_write_resumes_to_the_uninterrupted_run(whole, tmp_path, monkeypatch):
-    """Every write of a 3-iteration run (config, metrics, checkpoints, trajectory), each at three
+    """Every write of a 3-iteration run (config, provenance, metrics, checkpoints, trajectory), each at three
     points: the directory as kill -9 would leave it, then ``resume``."""
     run = tmp_path / "run"
     snapshots = Snapshots(run, tmp_path / "at", np.random.default_rng(12))
@@ -352,7 +352,7 @@ def test_a_crash_at_any_point_of_any_write_resumes_to_the_uninterrupted_run(whol
         patch.setattr(files, "open", snapshots, raising=False)
         train.train(small(), run, progress=False)
     assert rows_of(run) == rows_of(whole)
-    assert len(snapshots.taken) == 3 * 9  # config, metrics, 3 × (checkpoint, metrics), trajectory
+    assert len(snapshots.taken) == 3 * 10  # config, provenance, metrics, 3 × (checkpoint, metrics), trajectory
     for what, state in snapshots.taken:
         check_consistent(state, whole, what)
         train.train(small(), state, resume=True, progress=False)

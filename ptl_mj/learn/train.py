@@ -22,7 +22,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ptl_mj import files, rundir
+from ptl_mj import files, provenance, rundir
 from ptl_mj.learn import config as configs
 from ptl_mj.learn.learner import Learner, load_checkpoint
 from ptl_mj.progress import Progress
@@ -136,6 +136,7 @@ def _train(learner: Learner, cfg: dict, out: Path, ckpt: dict | None, progress: 
         rows, start = list(ckpt["rows"]), int(ckpt["iteration"])
     config_text = configs.dumps(cfg)
     files.atomic_write(out / CONFIG, config_text)
+    rundir.write_provenance(out, provenance.record())
     rundir.write_metrics(out / METRICS, rows)  # the checkpoint's rows: repairs a metrics.csv left behind
     if ckpt is not None and ckpt.get("trajectory") is not None:
         _repair_trajectory(out / TRAJECTORY, ckpt)

@@ -1,0 +1,99 @@
+"""What produced a result: the package, its git commit, the dependency versions and the CPU.
+
+:func:`record` returns a plain dict (JSON-ready) that every run directory keeps as
+``provenance.json`` and every ``summary.json`` carries under ``"provenance"``. The same seed,
+the same locked versions (``requirements/lock.txt``) and the same CPU reproduce a run bit for
+bit; on another CPU or other versions the floating point differs in the last bits and the
+learner amplifies it (README, "Reproducibility"), so this record is what tells which case a
+comparison is in. :func:`describe` is its one-line form for reports and figures.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.metadata
+import platform
+import subprocess
+from pathlib import Path
+
+PACKAGES = ("ptl-mj", "mujoco", "dm-control", "numpy", "numba", "torch", "scipy", "gymnasium",
+            "stable-baselines3")
+NOT_RECORDED = {"recorded": False, "note": "the versions and CPU that produced this result were not recorded"}
+_SIMD_LEVELS = ("AVX512_SKX", "AVX512F", "AVX2", "AVX", "SSE42")  # numpy's names, best first
+_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _version(name: str) -> str | None:
+    try:
+        return importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def _git() -> dict:
+    """The commit of the checkout the package runs from, and whether it has uncommitted changes."""
+    def git(*args):
+        return subprocess.run(["git", "-C", str(_ROOT), *args], capture_output=True, text=True,
+                              timeout=10, check=True).stdout.strip()
+    try:
+        if Path(git("rev-parse", "--show-toplevel")).resolve() != _ROOT:
+            raise ValueError
+        commit = git("rev-parse", "HEAD")
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
+    except (OSError, ValueError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+    return {"commit": commit, "dirty": dirty}
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _simd() -> dict:
+    """The best SIMD level numpy dispatches to here, and the CPU LLVM (so numba) compiles for."""
+    import numpy as np
+    features = getattr(np, "__cpu_features__", None)
+    if features is None:
+        from numpy._core._multiarray_umath import __cpu_features__ as features
+    level = next((name for name in _SIMD_LEVELS if features.get(name)), "baseline")
+    try:
+        import llvmlite.binding as llvm
+        host = llvm.get_host_cpu_name()
+    except Exception:  # llvmlite missing or too old: the record says so
+        host = None
+    return {"simd": level, "llvm_cpu": host}
+
+
+@functools.cache
+def record() -> dict:
+    """This process's provenance: package version and commit, Python and dependency versions, CPU."""
+    return {
+        "recorded": True,
+        "versions": {"python": platform.python_version(), **{name: _version(name) for name in PACKAGES}},
+        "git": _git(),
+        "cpu": {"model": _cpu_model(), "machine": platform.machine(), **_simd()},
+        "platform": platform.platform(),
+    }
+
+
+def same_build(a: dict, b: dict) -> bool:
+    """Whether two records promise bit-for-bit equal results: same versions, same CPU."""
+    return bool(a.get("recorded") and b.get("recorded") and a["versions"] == b["versions"]
+                and a["cpu"] == b["cpu"])
+
+
+def describe(rec: dict | None) -> str:
+    """One line: ``ptl-mj 0.1.0 @ 1a2b3c4 (dirty), mujoco 4.1.0, ..., AMD EPYC (AVX2)``."""
+    if not rec or not rec.get("recorded"):
+        return (rec or NOT_RECORDED)["note"] if rec else NOT_RECORDED["note"]
+    v, git, cpu = rec["versions"], rec.get("git", {}), rec["cpu"]
+    commit = git.get("commit")
+    where = f" @ {commit[:10]}{' (dirty)' if git.get('dirty') else ''}" if commit else ""
+    deps = ", ".join(f"{k} {v[k]}" for k in PACKAGES[1:] if v.get(k))
+    return f"ptl-mj {v.get('ptl-mj')}{where}; Python {v['python']}, {deps}; {cpu['model']} ({cpu['simd']})"
