@@ -41,10 +41,9 @@ def test_ppo_run_writes_the_run_directory_that_figures_and_render_read(tmp_path,
     assert json.loads((out / "evaluation.json").read_text()) == result
     cfg = configs.loads((out / rundir.CONFIG).read_text(), "config.toml")
     assert cfg["name"] == "ppo_phased" and cfg["task"] == {"name": "reach_stable", "phased": True, "duration": 0.05}
-    from stable_baselines3 import PPO
+    from ptl_mj.baselines import train as runner
 
-    model = PPO.load(out / "model.zip", device="cpu")
-    assert model.num_timesteps == result["samples"]
+    assert runner.load_checkpoint(out / "policy.pt")["timesteps"] == result["samples"]
     written = figures.make_figures([out], tmp_path / "figures")
     assert {p.name for p in written} >= {"fig6_error.png", "fig9_postures.png"}
     from ptl_mj.viz.render import render
@@ -88,7 +87,7 @@ def test_sac_run_with_action_repeat(tmp_path, capsys):
     assert code == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert result["samples"] == 250 and result["episodes"] == 5 and result["d"] == 1
-    assert (out / "replay_buffer.pkl").is_file()
+    assert (out / "replay_buffer.npz").is_file()
     traj = rundir.load_trajectory(out / rundir.TRAJECTORY)
     held = traj["excitation"][1:].reshape(10, 5, 4)  # no execution noise: each action is held 5 steps
     assert np.all(held == held[:, :1]) and not np.all(held == held[:1, :1])
@@ -116,7 +115,7 @@ def test_resume_continues_and_refuses_another_config(tmp_path, capsys):
 @pytest.mark.parametrize("args, message", [
     (["--set", "bogus=1"], "unknown key baselines.'bogus'"),
     (["--set", "learning_rate=fast"], "baselines.learning_rate must be float"),
-    (["--set", "task.bogus=1"], "'bogus'"),
+    (["--set", "task.bogus=1"], "task.bogus: unknown keyword"),
     (["--set", "reward=distance"], "baselines.reward must be one of"),
 ])
 def test_bad_settings_are_one_error_line(tmp_path, capsys, args, message):

@@ -18,8 +18,11 @@ import sys
 from pathlib import Path
 
 from ptl_mj.baselines import config as configs
-from ptl_mj.files import InputError, OutputError, parse_toml, read_toml
-from ptl_mj.rundir import RunError
+from ptl_mj.commands import command
+from ptl_mj.files import InputError, parse_toml, read_toml
+
+INTERRUPTED = ("interrupted: the checkpoint of the last finished episode is intact; continue with the same "
+               "command and --resume")
 
 
 def _settings(pairs) -> dict:
@@ -40,12 +43,11 @@ def _settings(pairs) -> dict:
 
 
 def _runner():
-    """:mod:`ptl_mj.baselines.train`, or None after one error line when the gym extra is missing."""
+    """:mod:`ptl_mj.baselines.train`; a missing gym extra is bad input (one error line)."""
     try:
         from ptl_mj.baselines import train
     except ModuleNotFoundError as err:
-        print(f"error: the baselines need the gym extra ({err}); pip install 'ptl-mj[gym]'", file=sys.stderr)
-        return None
+        raise configs.ConfigError(f"the baselines need the gym extra ({err}); pip install 'ptl-mj[gym]'") from None
     return train
 
 
@@ -56,19 +58,14 @@ def _evaluate(argv) -> int:
     parser.add_argument("--d", type=int, default=1, help="the phase d of the episode (default 1: the precise trajectory)")
     args = parser.parse_args(argv)
     runner = _runner()
-    if runner is None:
-        return 2
-    try:
-        for run in args.evaluate:
-            metrics = runner.reevaluate(run, args.d)
-            print(f"{run}: at d = {args.d}, mean hand error {metrics['mean_hand_error_cm']:.3f} cm, "
-                  f"final {metrics['final_hand_error_cm']:.3f} cm")
-    except (InputError, RunError, OutputError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    for run in args.evaluate:
+        metrics = runner.reevaluate(run, args.d)
+        print(f"{run}: at d = {args.d}, mean hand error {metrics['mean_hand_error_cm']:.3f} cm, "
+              f"final {metrics['final_hand_error_cm']:.3f} cm")
     return 0
 
 
+@command(INTERRUPTED)
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.baselines", description=__doc__.split("\n\n")[0],
                                      epilog="python -m ptl_mj.baselines --evaluate DIR [DIR ...] [--d D]: replay "
@@ -96,22 +93,18 @@ def main(argv=None) -> int:
         return _evaluate(argv)
     args = parser.parse_args(argv)
     runner = _runner()
-    if runner is None:
-        return 2
-    try:
-        if args.checkpoint_every < 1:
-            raise configs.ConfigError(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
-        raw = read_toml(args.config) if args.config else {}
-        for table, values in _settings(args.set).items():
-            raw[table] = {**raw.get(table, {}), **values}
-        cfg = configs.build(args.algo, args.task, args.phased, args.steps, args.seed, noise=not args.no_noise,
-                            raw=raw, source=str(args.config or "--set"))
-        runner.check_task(cfg, str(args.config or "[task]"))
-        result = runner.train(cfg, args.out, resume=args.resume, force=args.force, progress=not args.quiet,
-                       checkpoint_every=args.checkpoint_every, subproc=args.subproc)
-    except (InputError, RunError, OutputError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    if args.checkpoint_every < 1:
+        raise configs.ConfigError(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
+    raw = read_toml(args.config) if args.config else {}
+    for table, values in _settings(args.set).items():
+        if not isinstance(raw.get(table, {}), dict):
+            raise configs.ConfigError(f"{args.config}: [{table}] must be a table")
+        raw[table] = {**raw.get(table, {}), **values}
+    cfg = configs.build(args.algo, args.task, args.phased, args.steps, args.seed, noise=not args.no_noise,
+                        raw=raw, source=str(args.config or "--set"))
+    runner.check_task(cfg, str(args.config or "[task]"))
+    result = runner.train(cfg, args.out, resume=args.resume, force=args.force, progress=not args.quiet,
+                          checkpoint_every=args.checkpoint_every, subproc=args.subproc)
     print(f"{cfg['name']} seed {cfg['seed']}: {result['samples']:,} samples, {result['episodes']} episodes in "
           f"{result['train_wall_s']:.0f} s; evaluation: mean hand error {result['mean_hand_error_cm']:.3f} cm, "
           f"final {result['final_hand_error_cm']:.3f} cm, d = {result['d']}")

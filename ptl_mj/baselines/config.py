@@ -78,7 +78,11 @@ def build(algo: str, task: str, phased: bool, steps: int, seed: int, noise: bool
         if key not in agent:
             raise ConfigError(f"{source}: unknown key baselines.{key!r} for {algo}; valid: {', '.join(agent)}")
         agent[key] = _typed(source, f"baselines.{key}", agent[key], value)
-    task_table = {k: v for k, v in _table(raw, "task", source).items() if k not in ("name", "phased")}
+    task_raw = _table(raw, "task", source)
+    if "phased" in task_raw and not isinstance(task_raw["phased"], bool):
+        raise ConfigError(f"{source}: task.phased must be true or false, got {task_raw['phased']!r}")
+    phased = bool(phased) or task_raw.get("phased", False)
+    task_table = {k: v for k, v in task_raw.items() if k not in ("name", "phased")}
     if task not in TASKS:
         raise ConfigError(f"unknown task {task!r}; valid: {', '.join(TASKS)}")
     if not noise:
@@ -89,32 +93,102 @@ def build(algo: str, task: str, phased: bool, steps: int, seed: int, noise: bool
     return cfg
 
 
+SEED_LIMIT = 2**32  # SB3 seeds NumPy's legacy generator, which takes seeds in [0, 2³²)
+STEPS_LIMIT = 2**53  # sample budgets beyond this are not exact in SB3's float arithmetic
+MAX_ENVS = 4096
+
+
+def _range(source, key, value, lo, hi, lo_open=False, hi_open=False, what="a number"):
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and (
+        (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi))
+    if not ok:
+        interval = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+        raise ConfigError(f"{source}: baselines.{key} must be {what} in {interval}, got {value!r}")
+
+
 def check(cfg: dict, source: str = "config") -> None:
-    """Range checks of the values a type check cannot catch."""
+    """Range checks of the values a type check cannot catch, every one SB3 leaves unchecked
+    included (a bad value would train into NaN or fail deep inside SB3), and the memory the
+    networks and buffers need against what the machine has."""
     b = cfg["baselines"]
-    if not isinstance(cfg["seed"], int) or cfg["seed"] < 0:
-        raise ConfigError(f"seed (--seed) must be an integer >= 0, got {cfg['seed']!r}")
-    if not isinstance(cfg["steps"], int) or cfg["steps"] < b["action_repeat"]:
-        raise ConfigError(f"steps (--steps) must be an integer >= action_repeat ({b['action_repeat']}), "
-                          f"got {cfg['steps']!r}")
+    seed, steps = cfg["seed"], cfg["steps"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT:
+        raise ConfigError(f"seed (--seed) must be an integer in [0, 2**32), got {seed!r}")
+    if isinstance(steps, bool) or not isinstance(steps, int) or not b["action_repeat"] <= steps <= STEPS_LIMIT:
+        raise ConfigError(f"steps (--steps) must be an integer in [action_repeat ({b['action_repeat']}), 2**53], "
+                          f"got {steps!r}")
     for key in ("action_repeat", "envs", "n_steps", "batch_size", "n_epochs", "buffer_size", "train_freq",
                 "gradient_steps"):
-        if key in b and b[key] < 1:
-            raise ConfigError(f"{source}: baselines.{key} must be >= 1, got {b[key]}")
-    if not b["net"] or any(n < 1 for n in b["net"]):
-        raise ConfigError(f"{source}: baselines.net must list positive layer widths, got {b['net']}")
-    for key in ("learning_rate",):
-        if not b[key] > 0:
-            raise ConfigError(f"{source}: baselines.{key} must be > 0, got {b[key]}")
-    if not 0 < b["gamma"] <= 1:
-        raise ConfigError(f"{source}: baselines.gamma must lie in (0, 1], got {b['gamma']}")
+        if key in b and not 1 <= b[key] <= STEPS_LIMIT:
+            raise ConfigError(f"{source}: baselines.{key} must be an integer in [1, 2**53], got {b[key]}")
+    if b["envs"] > MAX_ENVS:
+        raise ConfigError(f"{source}: baselines.envs must be at most {MAX_ENVS}, got {b['envs']}")
+    if not b["net"] or any(not 1 <= n <= 2**31 for n in b["net"]):
+        raise ConfigError(f"{source}: baselines.net must list layer widths in [1, 2**31], got {b['net']}")
+    _range(source, "learning_rate", b["learning_rate"], 0, 1, lo_open=True)
+    _range(source, "gamma", b["gamma"], 0, 1, lo_open=True)
     from ptl_mj.gym.env import REWARDS
 
     if b["reward"] not in REWARDS:
         raise ConfigError(f"{source}: baselines.reward must be one of {', '.join(REWARDS)}, got {b['reward']!r}")
-    if b["algo"] == "sac" and isinstance(b["ent_coef"], str) and not b["ent_coef"].startswith("auto"):
-        raise ConfigError(f"{source}: baselines.ent_coef must be a number or 'auto' (or 'auto_0.1'), "
-                          f"got {b['ent_coef']!r}")
+    if b["algo"] == "ppo":
+        _range(source, "clip_range", b["clip_range"], 0, 1, lo_open=True)
+        _range(source, "gae_lambda", b["gae_lambda"], 0, 1)
+        _range(source, "ent_coef", b["ent_coef"], 0, 1e6)
+        _range(source, "log_std_init", b["log_std_init"], -20, 20)
+        rollout = b["n_steps"] * b["envs"]
+        if rollout < 2:
+            raise ConfigError(f"{source}: baselines.n_steps × envs must be at least 2 (one rollout), got {rollout}")
+        if not 2 <= b["batch_size"] <= rollout:
+            raise ConfigError(f"{source}: baselines.batch_size must lie in [2, n_steps × envs = {rollout}] "
+                              f"(its advantages are normalised over the batch), got {b['batch_size']}")
+    else:
+        _range(source, "tau", b["tau"], 0, 1, lo_open=True)
+        if b["learning_starts"] < 0:
+            raise ConfigError(f"{source}: baselines.learning_starts must be >= 0, got {b['learning_starts']}")
+        coef = b["ent_coef"]
+        if isinstance(coef, str):
+            head, _, init = coef.partition("_")
+            try:
+                ok = head == "auto" and (not init or (math.isfinite(float(init)) and float(init) > 0))
+            except ValueError:
+                ok = False
+            if not ok:
+                raise ConfigError(f"{source}: baselines.ent_coef must be a number > 0, 'auto' or 'auto_X' with "
+                                  f"X > 0 (the initial value), got {coef!r}")
+        else:
+            _range(source, "ent_coef", coef, 0, 1e6, lo_open=True)
+    _check_memory(cfg, source)
+
+
+def memory_needed(cfg: dict) -> int:
+    """Bytes the agent allocates at least: its networks (weights, gradients, Adam's two moments;
+    PPO: policy and value, SAC: actor, two critics and their targets) and its buffer (PPO's
+    rollout, SAC's replay buffer of at most ``steps`` transitions), float32 weights, float64
+    observations (an upper bound: the observation size stands in for the action size too)."""
+    from ptl_mj.gym.env import OBSERVATION_SIZE as n
+
+    b = cfg["baselines"]
+    widths = [n, *b["net"], n]
+    params = sum(a * c + c for a, c in zip(widths, widths[1:]))
+    networks = 2 if b["algo"] == "ppo" else 5
+    total = networks * params * 4 * 4
+    if b["algo"] == "ppo":
+        total += b["n_steps"] * b["envs"] * (2 * n + 8) * 8
+    else:
+        transitions = min(b["buffer_size"], max(1, cfg["steps"] // b["action_repeat"]))
+        total += transitions * (3 * n + 4) * 8 + b["batch_size"] * (3 * n + 4) * 8 * 4
+    return int(total)
+
+
+def _check_memory(cfg: dict, source: str) -> None:
+    from ptl_mj.suite.ptl_arm import available_memory
+
+    need, have = memory_needed(cfg), available_memory()
+    if have is not None and need > have:
+        key = "buffer_size" if cfg["baselines"]["algo"] == "sac" else "net"
+        raise ConfigError(f"{source}: baselines.net, baselines.{key} and baselines.batch_size need at least "
+                          f"{need / 2**30:,.1f} GiB of memory; {have / 2**30:,.1f} GiB is available")
 
 
 def task_kwargs(cfg: dict) -> dict:
@@ -138,6 +212,8 @@ def loads(text: str, source: str) -> dict:
                      source=source)
     except KeyError as err:
         raise ConfigError(f"{source}: not a baselines config (no {err.args[0]!r})") from None
+    except (TypeError, AttributeError) as err:
+        raise ConfigError(f"{source}: not a baselines config ({err})") from None
 
 
 def _table(raw, key, source) -> dict:

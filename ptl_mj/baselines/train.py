@@ -8,29 +8,37 @@ file                    contents
 ``config.toml``         the resolved config (:mod:`ptl_mj.baselines.config`)
 ``metrics.csv``         one row per training episode (env 0's, then env 1's… in the order they
                         end), columns :data:`ptl_mj.rundir.COLUMNS`; ``iteration`` counts episodes
-``model.zip``           the SB3 model (``PPO.load`` / ``SAC.load``)
-``vecnormalize.pkl``    the observation normaliser's statistics (with ``normalize_obs``)
-``replay_buffer.pkl``   SAC's replay buffer (for resuming)
-``state.json``          the resume point: agent steps done, metrics rows, each env's phase d
+``policy.pt``           the checkpoint: the policy's (and value / Q networks') weights and
+                        optimiser states, the observation normaliser's statistics, agent steps
+                        done, metrics rows, each env's phase d (``torch.load(weights_only=True)``)
+``replay_buffer.npz``   SAC's replay buffer as plain arrays (for resuming)
 ``trajectory.npz``      one deterministic evaluation episode after training (``figures``, ``render``)
 ``evaluation.json``     that episode's metrics, samples and wall time
 ``evaluation_d1.json``  (:func:`reevaluate`) the trained policy's episode at another phase, here
                         d = 1: a phased run's policy on the precise trajectory
 ======================  =======================================================================
 
-A checkpoint (model, normaliser, buffer, then ``state.json`` last) is written after every
-``checkpoint_every`` training episodes and at the end. ``resume`` continues from it: the model,
-its optimiser, the normaliser, SAC's buffer and the phases come back; the episode that was running
-is restarted, PPO's partly filled rollout is collected again, and the random streams restart from
-a seed derived from the step count, so a resumed run is reproducible but not bit-identical to an
+A checkpoint (SAC's buffer, then ``policy.pt``, whose rename is the commit) is written after every
+``checkpoint_every`` training episodes and at the end. Nothing in a run directory is unpickled:
+``policy.pt`` holds only tensors, numbers and strings and is read with
+``torch.load(weights_only=True)`` into an agent rebuilt from the run's own ``config.toml``, the
+buffer with ``numpy.load(allow_pickle=False)``; the pickles of an earlier version (``model.zip``,
+``vecnormalize.pkl``, ``replay_buffer.pkl``) are never read. ``resume`` continues from the
+checkpoint: the weights, the optimisers, the normaliser, SAC's buffer and the phases come back;
+the episode that was running is restarted, PPO's partly filled rollout is collected again, and the
+random streams restart from a seed derived from the step count, so a resumed run is reproducible
+but not bit-identical to an
 uninterrupted one. A run with the same config and seed is bit-identical (except ``wall_s``).
 """
 
 from __future__ import annotations
 
-import json
+import functools
 import math
+import pickle
+import re
 import time
+import zipfile
 from pathlib import Path
 
 import gymnasium
@@ -38,16 +46,20 @@ import numpy as np
 
 from ptl_mj import rundir
 from ptl_mj.baselines import config as configs
-from ptl_mj.files import atomic_output, atomic_write, read_text, write_json
+from ptl_mj.files import OutputError, atomic_write, read_text, write_json
 from ptl_mj.gym import OBSERVATION_SLICES, ReachEnv
 from ptl_mj.learn import config as learn_config
 from ptl_mj.progress import Progress
 from ptl_mj.rundir import COLUMNS, CONFIG, METRICS, TRAJECTORY, RunError
 from ptl_mj.suite.rollout import episode_trajectory
 
-MODEL, NORMALIZER, BUFFER, STATE, EVALUATION = ("model.zip", "vecnormalize.pkl", "replay_buffer.pkl",
-                                                "state.json", "evaluation.json")
-_OUTPUTS = (METRICS, MODEL, NORMALIZER, BUFFER, STATE, TRAJECTORY, EVALUATION)
+CHECKPOINT, BUFFER, EVALUATION = "policy.pt", "replay_buffer.npz", "evaluation.json"
+LEGACY = ("model.zip", "vecnormalize.pkl", "replay_buffer.pkl", "state.json")  # an earlier version's; never read
+FORMAT = "ptl_mj.baselines checkpoint 2"
+CHECKPOINT_KEYS = {"format", "algo", "timesteps", "n_updates", "params", "variables", "normalizer", "rows", "d",
+                   "wall_s"}
+_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+_OUTPUTS = (METRICS, CHECKPOINT, BUFFER, TRAJECTORY, EVALUATION, *LEGACY)
 
 
 class ActionRepeat(gymnasium.Wrapper):
@@ -76,9 +88,15 @@ def _reach_env(cfg: dict) -> ReachEnv:
 
 def check_task(cfg: dict, source: str) -> None:
     """Build the task once, so that a keyword it rejects is a :class:`~ptl_mj.baselines.config.ConfigError`."""
+    from ptl_mj.suite.ptl_arm import TaskArgumentError
+
     try:
         _reach_env(cfg).close()
-    except (TypeError, ValueError) as err:
+    except TaskArgumentError as err:
+        table = "baselines" if err.keyword in ("reward", "symmetric_actions") else "task"
+        reason = str(err).removeprefix(f"{', '.join(err.keywords)}: ").removeprefix(f"{err.keyword}: ")
+        raise configs.ConfigError(f"{source}: {table}.{err.keyword}: {reason}") from None
+    except (TypeError, ValueError, ArithmeticError) as err:
         raise configs.ConfigError(f"{source}: {err}") from None
 
 
@@ -88,41 +106,182 @@ def make_env(cfg: dict) -> gymnasium.Env:
     return ActionRepeat(env, k) if k > 1 else env
 
 
-def _agent(cfg: dict, env, seed: int):
+def _worker_env(cfg: dict) -> gymnasium.Env:
+    """:func:`make_env` in a ``SubprocVecEnv`` worker, which leaves Ctrl-C to the main process
+    (that closes the workers; they would otherwise each print a traceback)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return make_env(cfg)
+
+
+def _agent(cfg: dict, env, seed: int, evaluation: bool = False):
+    """A fresh SB3 agent of ``cfg`` on ``env`` (``evaluation``: a one-transition replay buffer, for
+    loading weights into). SB3's own refusals become a :class:`~ptl_mj.baselines.config.ConfigError`."""
     from stable_baselines3 import PPO, SAC
 
     b = cfg["baselines"]
-    common = {"learning_rate": b["learning_rate"], "gamma": b["gamma"], "seed": seed, "device": "cpu",
-              "verbose": 0}
-    if b["algo"] == "ppo":
-        return PPO("MlpPolicy", env, n_steps=b["n_steps"], batch_size=b["batch_size"], n_epochs=b["n_epochs"],
-                   gae_lambda=b["gae_lambda"], clip_range=b["clip_range"], ent_coef=b["ent_coef"],
-                   policy_kwargs={"net_arch": list(b["net"]), "log_std_init": b["log_std_init"]}, **common)
-    agent_steps = cfg["steps"] // b["action_repeat"]
-    return SAC("MlpPolicy", env, buffer_size=min(b["buffer_size"], agent_steps), batch_size=b["batch_size"],
-               learning_starts=b["learning_starts"], tau=b["tau"], train_freq=b["train_freq"],
-               gradient_steps=b["gradient_steps"], ent_coef=b["ent_coef"],
-               policy_kwargs={"net_arch": list(b["net"])}, **common)
+    common = {"learning_rate": b["learning_rate"], "gamma": b["gamma"], "seed": seed % configs.SEED_LIMIT,
+              "device": "cpu", "verbose": 0}
+    try:
+        if b["algo"] == "ppo":
+            return PPO("MlpPolicy", env, n_steps=b["n_steps"], batch_size=b["batch_size"], n_epochs=b["n_epochs"],
+                       gae_lambda=b["gae_lambda"], clip_range=b["clip_range"], ent_coef=b["ent_coef"],
+                       policy_kwargs={"net_arch": list(b["net"]), "log_std_init": b["log_std_init"]}, **common)
+        agent_steps = cfg["steps"] // b["action_repeat"]
+        return SAC("MlpPolicy", env, buffer_size=1 if evaluation else min(b["buffer_size"], agent_steps),
+                   batch_size=b["batch_size"], learning_starts=b["learning_starts"], tau=b["tau"],
+                   train_freq=b["train_freq"], gradient_steps=b["gradient_steps"], ent_coef=b["ent_coef"],
+                   policy_kwargs={"net_arch": list(b["net"])}, **common)
+    except (ValueError, AssertionError, TypeError) as err:
+        raise configs.ConfigError(f"[baselines]: Stable-Baselines3 refuses these settings: {err}") from None
+    except RuntimeError as err:
+        if "alloc" in str(err):
+            raise MemoryError(f"the networks of baselines.net = {b['net']} do not fit ({err})") from None
+        raise
 
 
-def _load_agent(cfg: dict, path: Path, env):
-    from stable_baselines3 import PPO, SAC
-
-    return (PPO if cfg["baselines"]["algo"] == "ppo" else SAC).load(path, env=env, device="cpu")
-
-
-def _vec_env(cfg: dict, normalizer: Path | None = None, subproc: bool = False):
+def _vec_env(cfg: dict, subproc: bool = False):
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
     b = cfg["baselines"]
-    fns = [lambda: make_env(cfg)] * b["envs"]
-    vec = SubprocVecEnv(fns, start_method="forkserver") if subproc else DummyVecEnv(fns)
+    if subproc:
+        vec = SubprocVecEnv([functools.partial(_worker_env, cfg)] * b["envs"], start_method="forkserver")
+    else:
+        vec = DummyVecEnv([functools.partial(make_env, cfg)] * b["envs"])
     if not (b["normalize_obs"] or b["normalize_reward"]):
         return vec
-    if normalizer is not None and normalizer.is_file():
-        return VecNormalize.load(str(normalizer), vec)
     return VecNormalize(vec, norm_obs=b["normalize_obs"], norm_reward=b["normalize_reward"], gamma=b["gamma"])
 
+
+# -- the checkpoint: plain tensors, numbers and strings only
+
+def _tensor(array):
+    import torch
+
+    return torch.from_numpy(np.array(array, dtype=np.float64, copy=True))
+
+
+def save_checkpoint(path, model, vec, rows, d, wall_s: float) -> Path:
+    """``policy.pt``: everything resuming needs but SAC's buffer, atomically (its rename commits)."""
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    normalizer = None
+    if isinstance(vec, VecNormalize):
+        normalizer = {f"{which}_{key}": _tensor(getattr(getattr(vec, f"{which}_rms"), key))
+                      for which in ("obs", "ret") for key in ("mean", "var", "count")}
+    variables = {name: getattr(model, name).detach().clone() for name in model._get_torch_save_params()[1]}
+    state = {"format": FORMAT, "algo": model.__class__.__name__.lower(), "timesteps": int(model.num_timesteps),
+             "n_updates": int(getattr(model, "_n_updates", 0)), "params": model.get_parameters(),
+             "variables": variables, "normalizer": normalizer, "rows": [dict(r) for r in rows],
+             "d": [int(x) for x in d], "wall_s": float(wall_s)}
+    return atomic_write(path, write=lambda f: torch.save(state, f))
+
+
+def _refused(path, err) -> RunError:
+    found = re.search(r"GLOBAL ([\w.]+)", str(err))
+    what = f"a {found.group(1)} object" if found else "objects of other kinds"
+    return RunError(f"refusing to load {path}: it holds {what}, and only tensors, numbers and strings are "
+                    "loaded (loading other objects could run code)")
+
+
+def load_checkpoint(path) -> dict:
+    """``policy.pt`` read with ``torch.load(weights_only=True)``: nothing in it is executed. A file
+    holding other objects, unreadable or not a baseline checkpoint is a :class:`RunError` naming it."""
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise RunError(f"checkpoint not found: {path}")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        raise _refused(path, err) from None
+    except Exception as err:
+        raise RunError(f"checkpoint {path} is corrupt or unreadable ({type(err).__name__}: {err})") from None
+    if not isinstance(state, dict) or not CHECKPOINT_KEYS <= set(state) or state["format"] != FORMAT:
+        raise RunError(f"{path} is not a ptl_mj.baselines checkpoint")
+    try:
+        state["timesteps"], state["d"] = int(state["timesteps"]), [int(x) for x in state["d"]]
+        state["rows"] = [{c: float(r[c]) for c in COLUMNS} for r in state["rows"]]
+    except (KeyError, TypeError, ValueError) as err:
+        raise RunError(f"checkpoint {path} is corrupt ({type(err).__name__}: {err})") from None
+    return state
+
+
+def restore(model, vec, state: dict, path) -> None:
+    """Put a checkpoint's weights, optimiser states and normaliser statistics into ``model`` and
+    ``vec``, which were built from the run's config; a mismatch is a :class:`RunError` naming ``path``."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    try:
+        if state["algo"] != model.__class__.__name__.lower():
+            raise ValueError(f"it holds a {state['algo']} agent")
+        model.set_parameters(state["params"], exact_match=True, device="cpu")
+        for name, value in state["variables"].items():
+            target = getattr(model, name)
+            if target.shape != value.shape:
+                raise ValueError(f"{name} has shape {tuple(value.shape)}, not {tuple(target.shape)}")
+            target.data.copy_(value)
+        if isinstance(vec, VecNormalize):
+            saved = state["normalizer"]
+            if saved is None:
+                raise ValueError("it holds no normaliser statistics, and the config normalises")
+            for which in ("obs", "ret"):
+                rms = getattr(vec, f"{which}_rms")
+                for key in ("mean", "var"):
+                    value = saved[f"{which}_{key}"].numpy()
+                    if value.shape != np.shape(getattr(rms, key)) or not np.isfinite(value).all():
+                        raise ValueError(f"its normaliser's {which}_{key} has the wrong shape or is not finite")
+                    setattr(rms, key, value.copy())
+                rms.count = float(saved[f"{which}_count"])
+    except (ValueError, RuntimeError, KeyError, TypeError, AttributeError) as err:
+        raise RunError(f"{path} does not match the run's config.toml ({err})") from None
+    model.num_timesteps = state["timesteps"]
+    model._n_updates = int(state["n_updates"])
+
+
+def save_buffer(path, model) -> Path:
+    """SAC's replay buffer as plain arrays (``numpy.load(allow_pickle=False)`` reads them)."""
+    buf = model.replay_buffer
+    arrays = {k: getattr(buf, k) for k in _BUFFER_ARRAYS}
+    return atomic_write(path, write=lambda f: np.savez(f, pos=np.int64(buf.pos), full=np.bool_(buf.full),
+                                                        timesteps=np.int64(model.num_timesteps), **arrays))
+
+
+def load_buffer(path, model) -> None:
+    """Fill ``model``'s replay buffer from :func:`save_buffer`'s file, oldest transitions first
+    (a larger buffer, of a run resumed to a larger budget, keeps them all)."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            saved = {k: data[k] for k in (*_BUFFER_ARRAYS, "pos", "full")}
+    except ValueError as err:
+        if "allow_pickle" in str(err) or "Object arrays" in str(err):
+            raise RunError(f"refusing to load {path}: it holds objects, and only arrays of numbers are "
+                           "loaded (loading objects could run code)") from None
+        raise RunError(f"replay buffer {path} is corrupt or unreadable ({err})") from None
+    except (KeyError, OSError, EOFError, zipfile.BadZipFile) as err:
+        raise RunError(f"replay buffer {path} is corrupt or unreadable ({type(err).__name__}: {err})") from None
+    buf = model.replay_buffer
+    try:
+        pos, full = int(saved["pos"]), bool(saved["full"])
+        n = len(saved["observations"]) if full else pos
+        for key in _BUFFER_ARRAYS:
+            old, new = saved[key], getattr(buf, key)
+            if old.dtype.kind not in "biuf" or old.shape[1:] != new.shape[1:]:
+                raise ValueError(f"{key} has shape {old.shape}")
+            ordered = np.roll(old, -pos, axis=0)[:n] if full else old[:n]
+            kept = ordered[-len(new):]
+            new[:len(kept)] = kept
+        k = min(n, buf.buffer_size)
+        buf.full, buf.pos = k == buf.buffer_size, k % buf.buffer_size
+    except (ValueError, IndexError, TypeError) as err:
+        raise RunError(f"replay buffer {path} does not match the run's config.toml ({err})") from None
+
+
+# -- the run directory
 
 def _differ(a: dict, b: dict) -> list[str]:
     """Keys whose values differ between two resolved configs, ignoring ``steps`` (a run may be extended)."""
@@ -138,8 +297,23 @@ def _differ(a: dict, b: dict) -> list[str]:
     return out
 
 
+def derived(out) -> list[Path]:
+    """The files that describe a run's result (``evaluation.json``, ``evaluation_d*.json``): removed
+    or redone whenever the run changes."""
+    return sorted(p for p in Path(out).glob("evaluation*.json") if p.is_file())
+
+
+def _legacy_error(out: Path) -> RunError | None:
+    found = [name for name in LEGACY if (out / name).exists()]
+    if not found:
+        return None
+    return RunError(f"{out} holds an earlier version's run ({', '.join(found)}: pickles, which are never "
+                    f"loaded since they could run code) and no {CHECKPOINT}; train it anew with --force")
+
+
 def prepare_run(out: Path, cfg: dict, resume: bool, force: bool) -> dict | None:
-    """Check the run directory before any work; returns the saved state to resume from, if any."""
+    """Check the run directory before any work, changing nothing; returns the checkpoint to
+    resume from (:func:`load_checkpoint`), if any."""
     if resume and force:
         raise RunError("--resume and --force exclude each other")
     if out.exists() and not out.is_dir():
@@ -152,24 +326,37 @@ def prepare_run(out: Path, cfg: dict, resume: bool, force: bool) -> dict | None:
         differ = _differ(saved, cfg)
         if differ:
             raise RunError(f"cannot resume {out}: its config differs in {', '.join(differ)}")
-        if (out / STATE).is_file():
-            try:
-                state = json.loads(read_text(out / STATE))
-                state["timesteps"], state["rows"], state["d"] = int(state["timesteps"]), state["rows"], state["d"]
-            except (ValueError, KeyError, TypeError) as err:
-                raise RunError(f"{out / STATE} is corrupt ({err})") from None
-            if not (out / MODEL).is_file():
-                raise RunError(f"{out / STATE} has no {MODEL} beside it")
+        if (out / CHECKPOINT).is_file():
+            state = load_checkpoint(out / CHECKPOINT)
+            done = state["timesteps"] * cfg["baselines"]["action_repeat"]
+            if cfg["steps"] < done:
+                raise RunError(f"cannot resume {out} with --steps {cfg['steps']:,}: {done:,} samples are already "
+                               "done (give at least that many, or --force to train anew)")
+            if cfg["baselines"]["algo"] == "sac" and not (out / BUFFER).is_file():
+                raise RunError(f"cannot resume {out}: {out / BUFFER} (SAC's replay buffer) is missing")
+        else:
+            legacy = _legacy_error(out)
+            if legacy is not None:
+                raise legacy
+            if (out / METRICS).is_file() and rundir.read_metrics(out / METRICS):
+                raise RunError(f"cannot resume {out}: {out / METRICS} holds results but there is no "
+                               f"{CHECKPOINT}; use --force to train it anew")
     elif rundir.holds_run(out) and not force:
         raise RunError(f"{out} already holds a run; pass --resume to continue it or --force to overwrite it")
+    return state
+
+
+def _clear(out: Path, force: bool) -> None:
+    """What the run is about to change: with ``force`` every file of a run, else the derived ones."""
     try:
         out.mkdir(parents=True, exist_ok=True)
+        for path in derived(out):
+            path.unlink()
+        if force:
+            for name in _OUTPUTS:
+                (out / name).unlink(missing_ok=True)
     except OSError as err:
-        raise RunError(f"cannot write to --out {out}: {err.strerror or err}") from err
-    if force:
-        for name in _OUTPUTS:
-            (out / name).unlink(missing_ok=True)
-    return state
+        raise OutputError(f"cannot write to --out {out}: {err.strerror or err}") from None
 
 
 class _Recorder:
@@ -219,25 +406,18 @@ class _Run:
     def __init__(self, cfg, out, vec):
         self.cfg, self.out, self.vec = cfg, out, vec
         self.repeat = cfg["baselines"]["action_repeat"]
-        self.wall = 0.0
+        self.wall, self.t_start = 0.0, time.perf_counter()
 
     def phases(self) -> list[int]:
         return [int(d) for d in self.vec.get_attr("d")]
 
     def checkpoint(self, model, rows) -> None:
-        from stable_baselines3.common.vec_env import VecNormalize
-
-        with atomic_output(self.out / MODEL) as tmp:
-            model.save(tmp)
-        if isinstance(self.vec, VecNormalize):
-            with atomic_output(self.out / NORMALIZER) as tmp:
-                self.vec.save(str(tmp))
+        """SAC's buffer, then ``policy.pt`` (the commit), then ``metrics.csv`` (a copy of its rows)."""
         if self.cfg["baselines"]["algo"] == "sac":
-            with atomic_output(self.out / BUFFER) as tmp:
-                model.save_replay_buffer(tmp)
+            save_buffer(self.out / BUFFER, model)
+        save_checkpoint(self.out / CHECKPOINT, model, self.vec, rows, self.phases(),
+                        round(self.wall + time.perf_counter() - self.t_start, 3))
         rundir.write_metrics(self.out / METRICS, rows)
-        write_json(self.out / STATE, {"timesteps": int(model.num_timesteps), "rows": rows, "d": self.phases(),
-                                      "wall_s": round(self.wall + time.perf_counter() - self.t_start, 3)})
 
 
 def train(cfg: dict, out, resume: bool = False, force: bool = False, progress: bool = True,
@@ -245,35 +425,55 @@ def train(cfg: dict, out, resume: bool = False, force: bool = False, progress: b
     """Train ``cfg`` in ``out`` (or continue it); returns the evaluation episode's metrics.
 
     ``out`` is locked while it runs (:class:`ptl_mj.rundir.RunLock`): a second writer fails at once.
+    A directory this call created is removed again if the run is refused before it starts.
     ``subproc`` steps the ``envs`` environments in worker processes (SB3's ``SubprocVecEnv``)
     instead of in this one (``DummyVecEnv``); the results are the same either way."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RunError(f"--out {out} exists and is not a directory")
-    with rundir.RunLock(out):
-        return _train(cfg, out, resume, force, progress, checkpoint_every, subproc)
+    created = not out.exists()
+    started = []
+    try:
+        with rundir.RunLock(out):
+            return _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started)
+    except (configs.ConfigError, RunError, MemoryError):
+        if created and not started:
+            _remove_empty(out)
+        raise
 
 
-def _train(cfg, out, resume, force, progress, checkpoint_every, subproc) -> dict:
+def _remove_empty(out: Path) -> None:
+    """Remove ``out`` (which this process created) if it holds nothing but the lock."""
+    try:
+        if not rundir.holds_run(out):
+            (out / rundir.LOCK).unlink(missing_ok=True)
+            out.rmdir()
+    except OSError:
+        pass
+
+
+def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started) -> dict:
     import torch
 
     state = prepare_run(out, cfg, resume, force)
     torch.set_num_threads(1)  # reproducible, and one core per run
-    vec = _vec_env(cfg, out / NORMALIZER if state else None, subproc)
-    run = _Run(cfg, out, vec)
+    vec = _vec_env(cfg, subproc)
     try:
+        model = _agent(cfg, vec, cfg["seed"])
         rows, done = [], 0
+        redo = [int(p.stem.removeprefix("evaluation_d")) for p in derived(out)
+                if p.stem.removeprefix("evaluation_d").isdigit()] if not force else []
+        run = _Run(cfg, out, vec)
         if state is not None:
-            model = _load_agent(cfg, out / MODEL, vec)
-            if cfg["baselines"]["algo"] == "sac" and (out / BUFFER).is_file():
-                model.load_replay_buffer(out / BUFFER)
-            rows, done, run.wall = list(state["rows"]), int(state["timesteps"]), float(state.get("wall_s", 0.0))
-            model.num_timesteps = done
-            model.set_random_seed(cfg["seed"] + done)
+            restore(model, vec, state, out / CHECKPOINT)
+            if cfg["baselines"]["algo"] == "sac":
+                load_buffer(out / BUFFER, model)
+            rows, done, run.wall = list(state["rows"]), state["timesteps"], state["wall_s"]
+            model.set_random_seed((cfg["seed"] + done) % configs.SEED_LIMIT)
             for i, d in enumerate(state["d"][:cfg["baselines"]["envs"]]):
                 vec.env_method("set_phase", d, indices=[i])
-        else:
-            model = _agent(cfg, vec, cfg["seed"])
+        started.append(True)
+        _clear(out, force)
         atomic_write(out / CONFIG, learn_config.dumps(cfg))
         rundir.write_metrics(out / METRICS, rows)
         total = cfg["steps"] // run.repeat
@@ -290,7 +490,11 @@ def _train(cfg, out, resume, force, progress, checkpoint_every, subproc) -> dict
         result = {**metrics, "samples": int(model.num_timesteps) * run.repeat, "episodes": len(rows),
                   "train_wall_s": round(wall, 1), "algo": cfg["baselines"]["algo"], "seed": cfg["seed"],
                   "phased": cfg["task"]["phased"], "task": cfg["task"]["name"]}
+        # TODO(provenance): add ptl_mj.provenance.record() to result once that module exists
         write_json(out / EVALUATION, result)
+        for d in redo:  # --evaluate's files described the run before it changed: redo them
+            if cfg["task"]["phased"] or d == 1:
+                write_json(out / f"evaluation_d{d}.json", evaluate(cfg, model, vec, d=d)[0])
         return result
     finally:
         vec.close()
@@ -326,17 +530,34 @@ def evaluate(cfg: dict, model, vec, d: int) -> tuple[dict, dict]:
 def reevaluate(out, d: int = 1) -> dict:
     """The deterministic evaluation episode of the finished run in ``out`` at phase ``d`` (d = 1:
     the precise trajectory, what a phased run's curriculum leads to), written to
-    ``evaluation_d<d>.json``; the run's other files are not touched. Holds the run's lock."""
+    ``evaluation_d<d>.json``; the run's other files are not touched. Holds the run's lock. The
+    agent is rebuilt from the run's ``config.toml`` and its weights read from ``policy.pt``
+    (:func:`load_checkpoint`); a file it needs that is missing is a :class:`RunError` naming it."""
+    import torch
+
     out = Path(out)
-    if not (out / EVALUATION).is_file() or not (out / MODEL).is_file():
-        raise RunError(f"{out} holds no finished baseline run (no {EVALUATION} and {MODEL})")
+    if not out.is_dir():
+        raise RunError(f"{out} holds no finished baseline run (no such directory)")
+    for name in (CONFIG, EVALUATION, CHECKPOINT):
+        if not (out / name).is_file():
+            legacy = _legacy_error(out) if name == CHECKPOINT else None
+            if legacy is not None:
+                raise legacy
+            raise RunError(f"{out} holds no finished baseline run: {out / name} is missing")
     cfg = configs.loads(read_text(out / CONFIG), str(out / CONFIG))
     if not cfg["task"]["phased"] and d != 1:
         raise RunError(f"{out} was trained with phased = false: its only phase is d = 1, got {d}")
     with rundir.RunLock(out):
-        vec = _vec_env(cfg, out / NORMALIZER)
+        state = load_checkpoint(out / CHECKPOINT)
+        torch.set_num_threads(1)
+        vec = _vec_env(cfg)
         try:
-            metrics, _ = evaluate(cfg, _load_agent(cfg, out / MODEL, vec), vec, d=d)
+            model = _agent(cfg, vec, cfg["seed"], evaluation=True)
+            restore(model, vec, state, out / CHECKPOINT)
+            try:
+                metrics, _ = evaluate(cfg, model, vec, d=d)
+            except ValueError as err:  # a phase the task refuses
+                raise RunError(f"--d {d}: {err}") from None
         finally:
             vec.close()
         write_json(out / f"evaluation_d{d}.json", metrics)
