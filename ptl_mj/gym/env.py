@@ -37,6 +37,17 @@ OBSERVATION_SIZE = _start
 _RENDERING = weakref.WeakSet()  # environments holding a GL renderer, closed at exit (see _close_renderers)
 
 
+class UnknownKeywordError(TaskArgumentError, TypeError):
+    """A keyword neither :class:`ReachEnv` nor its task takes: a :class:`TaskArgumentError` (with
+    ``.keyword``) that is also the ``TypeError`` Python raises for an unexpected keyword.
+    (``gymnasium.make`` re-raises a ``TypeError`` as ``type(err)(message)``: one argument works too.)"""
+
+    def __init__(self, keyword: str, message: str | None = None):
+        if message is None:  # re-raised with the message alone: its first word is the keyword
+            keyword, message = keyword.partition(":")[0], keyword
+        super().__init__(keyword, message)
+
+
 _MAX_PIXELS = 16384  # render()'s width and height at most
 
 
@@ -52,8 +63,8 @@ def check_keywords(task: str = "reach_stable", **keywords: Any) -> None:
     allowed = set(inspect.signature(ptl_arm.SUITE[task]).parameters)
     for key, value in keywords.items():
         if key not in own and key not in allowed:
-            raise TaskArgumentError(key, f"{key}: unknown keyword of {task}; valid: "
-                                         f"{', '.join(list(own) + sorted(allowed))}")
+            raise UnknownKeywordError(key, f"{key}: unknown keyword {key!r} of {task}; valid: "
+                                           f"{', '.join(list(own) + sorted(allowed))}")
     values = {**own, **keywords}
     if not isinstance(values["reward"], str) or values["reward"] not in REWARDS:
         raise TaskArgumentError("reward", f"reward must be one of {', '.join(map(repr, REWARDS))}, "
