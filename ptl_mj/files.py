@@ -169,6 +169,27 @@ def read_text(path) -> str:
         raise InputError(f"{path}: cannot read it: {err.strerror or err}") from None
 
 
+def read_json(path, numbers=()) -> dict:
+    """A JSON object from a file (:func:`read_text`); malformed JSON, another type than an object,
+    or a key of ``numbers`` missing or not a finite number is an :class:`InputError` naming the
+    file (and the key)."""
+    text = read_text(path)
+    try:
+        data = json.loads(text)
+    except ValueError as err:  # JSONDecodeError, or a number too long to convert
+        raise InputError(f"{path}: malformed JSON: {err}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: not a JSON object")
+    for key in numbers:
+        if key not in data:
+            raise InputError(f"{path}: no {key!r}")
+        value = data[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value or value in (
+                float("inf"), float("-inf")):
+            raise InputError(f"{path}: {key} = {value!r} is not a finite number")
+    return data
+
+
 def read_toml(path) -> dict:
     """A TOML file as a dict (:func:`read_text`, then :func:`parse_toml`)."""
     return parse_toml(read_text(path), str(path))

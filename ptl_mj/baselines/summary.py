@@ -12,18 +12,21 @@ Means are over seeds, with every seed's value listed beside them.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from ptl_mj.baselines import config as configs
-from ptl_mj.baselines.train import EVALUATION
-
-EVALUATION_D1 = "evaluation_d1.json"  # python -m ptl_mj.baselines --evaluate RUN: the policy at d = 1
-from ptl_mj.files import InputError, read_text, write_json
+from ptl_mj.commands import command
+from ptl_mj.files import InputError, read_json, read_text, write_json
 from ptl_mj.rundir import CONFIG, read_metrics
+
+EVALUATION = "evaluation.json"  # the evaluation episode after training (ptl_mj.baselines.train.EVALUATION)
+EVALUATION_D1 = "evaluation_d1.json"  # python -m ptl_mj.baselines --evaluate RUN: the policy at d = 1
+SUMMARY = "summary.json"
+_EVALUATED = ("mean_hand_error_cm", "final_hand_error_cm", "d")
+_TRAINED = ("samples", "episodes", "train_wall_s", *_EVALUATED)
 
 
 def _stats(values) -> dict:
@@ -37,16 +40,20 @@ def summarize(folder, last: int = 10) -> dict:
     runs = sorted(p for p in folder.iterdir() if (p / EVALUATION).is_file()) if folder.is_dir() else []
     if not runs:
         raise InputError(f"{folder} holds no finished baseline run (no */{EVALUATION})")
+    if not isinstance(last, int) or isinstance(last, bool) or last < 1:
+        raise InputError(f"--last must be an integer >= 1, got {last!r}")
     groups: dict[str, list] = {}
     for run in runs:
         cfg = configs.loads(read_text(run / CONFIG), str(run / CONFIG))
-        evaluation = json.loads(read_text(run / EVALUATION))
+        evaluation = read_json(run / EVALUATION, _TRAINED)
         rows = read_metrics(run)
-        at_d1 = json.loads(read_text(run / EVALUATION_D1)) if (run / EVALUATION_D1).is_file() else None
+        if not rows or "mean_hand_error_cm" not in rows[0]:
+            raise InputError(f"{run / 'metrics.csv'}: no training episode recorded (or no mean_hand_error_cm)")
+        at_d1 = read_json(run / EVALUATION_D1, _EVALUATED) if (run / EVALUATION_D1).is_file() else None
         groups.setdefault(f"{cfg['name']}/{cfg['task']['name']}", []).append((run, cfg, evaluation, rows, at_d1))
     out = {"last_episodes": last, "groups": {}}
     for key, members in sorted(groups.items()):
-        name, task = key.split("/")
+        name, _, task = key.rpartition("/")
         out["groups"][key] = {
             "name": name, "task": task, "algo": members[0][1]["baselines"]["algo"],
             "phased": members[0][1]["task"]["phased"], "runs": [m[0].name for m in members],
@@ -87,18 +94,16 @@ def table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+@command()
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.baselines.summary", description=__doc__.split("\n\n")[0])
     parser.add_argument("folder", type=Path, help="a folder of baseline run directories")
     parser.add_argument("--last", type=int, default=10, help="training episodes averaged at the end (default 10)")
     args = parser.parse_args(argv)
-    try:
-        summary = summarize(args.folder, args.last)
-        write_json(args.folder / "summary.json", summary)
-    except (InputError, OSError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    print(table(summary))
+    summary = summarize(args.folder, args.last)  # every file read and checked before anything is written
+    rows = table(summary)
+    write_json(args.folder / SUMMARY, summary)
+    print(rows)
     return 0
 
 

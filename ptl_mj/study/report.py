@@ -14,7 +14,7 @@ writes, from the last iteration of each seed's ``metrics.csv``:
 from __future__ import annotations
 
 import argparse
-import json
+import io
 import sys
 from pathlib import Path
 
@@ -22,6 +22,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ptl_mj import files, rundir
+from ptl_mj.commands import command
 from ptl_mj.study import analysis
 
 
@@ -46,7 +47,7 @@ def summarise(groups: dict[str, list[Path]]) -> dict:
     """Per cell: the last rows' values over seeds and the d curve (median over seeds)."""
     table = {}
     for name, runs in groups.items():
-        metrics = [rundir.read_metrics(r) for r in runs]
+        metrics = [_metrics(r) for r in runs]
         last = [m[-1] for m in metrics]
         n = min(len(m) for m in metrics)
         table[name] = {
@@ -55,6 +56,22 @@ def summarise(groups: dict[str, list[Path]]) -> dict:
             "d_curve": np.median([[row["d"] for row in m[:n]] for m in metrics], axis=0).tolist(),
         }
     return table
+
+
+_COLUMNS = ("iteration", "mean_hand_error_cm", "final_hand_error_cm", "d")
+
+
+def _metrics(run: Path) -> list[dict]:
+    """A run's ``metrics.csv``; empty, or lacking a column the table needs, is an
+    :class:`~ptl_mj.files.InputError` naming the file."""
+    rows = rundir.read_metrics(run)
+    path = run / rundir.METRICS
+    if not rows:
+        raise files.InputError(f"{path}: no iteration recorded")
+    missing = [c for c in _COLUMNS if c not in rows[0]]
+    if missing:
+        raise files.InputError(f"{path}: no column {', '.join(missing)}")
+    return rows
 
 
 def _spread(values, digits=3) -> str:
@@ -73,13 +90,19 @@ def markdown(table: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    with files.atomic_output(path, (".png",)) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-    return path
+def _png(fig: Figure) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    return buf.getvalue()
 
 
 def figures(table: dict, out: Path) -> list[Path]:
+    """Write :func:`draw`'s figures into ``out``."""
+    return [files.atomic_write(out / name, data) for name, data in draw(table).items()]
+
+
+def draw(table: dict) -> dict[str, bytes]:
+    """``cells.png`` and ``d.png`` as PNG bytes (drawn in memory: nothing is written)."""
     names = list(table)
     fig = Figure(figsize=(8, 0.32 * len(names) + 1.2))
     ax = fig.subplots()
@@ -92,23 +115,24 @@ def figures(table: dict, out: Path) -> list[Path]:
     ax.invert_yaxis()
     ax.set_xlabel("mean hand error, last iteration (cm); dots: seeds (red: phased targets), bar: median")
     ax.grid(axis="x", alpha=0.3)
-    paths = [_save(fig, out / "cells.png")]
+    pngs = {"cells.png": _png(fig)}
     phased = {name: row for name, row in table.items() if max(row["d_curve"]) > 1}
     panels = [("reaches", {n: r for n, r in phased.items() if not n.startswith("p2p")}),
               ("point to point", {n: r for n, r in phased.items() if n.startswith("p2p")})]
     panels = [(title, rows) for title, rows in panels if rows]
-    fig = Figure(figsize=(6.5 * len(panels), 6))
-    for ax, (title, rows) in zip(np.atleast_1d(fig.subplots(1, len(panels), sharey=True)), panels):
-        for i, (name, row) in enumerate(rows.items()):
-            ax.plot(np.arange(1, len(row["d_curve"]) + 1), row["d_curve"], label=name, lw=1.2,
-                    color=f"C{i % 10}", ls=("-", "--", ":")[i // 10 % 3])
-        ax.set_yscale("log")
-        ax.set_title(title)
-        ax.set_xlabel("iteration")
-        ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.12))
-    fig.axes[0].set_ylabel("d (steps), median over seeds")
-    paths.append(_save(fig, out / "d.png"))
-    return paths
+    if panels:  # no phased cell: no d curve to draw
+        fig = Figure(figsize=(6.5 * len(panels), 6))
+        for ax, (title, rows) in zip(np.atleast_1d(fig.subplots(1, len(panels), sharey=True)), panels):
+            for i, (name, row) in enumerate(rows.items()):
+                ax.plot(np.arange(1, len(row["d_curve"]) + 1), row["d_curve"], label=name, lw=1.2,
+                        color=f"C{i % 10}", ls=("-", "--", ":")[i // 10 % 3])
+            ax.set_yscale("log")
+            ax.set_title(title)
+            ax.set_xlabel("iteration")
+            ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.12))
+        fig.axes[0].set_ylabel("d (steps), median over seeds")
+        pngs["d.png"] = _png(fig)
+    return pngs
 
 
 def measured(groups: dict[str, list[Path]], directories) -> dict:
@@ -123,30 +147,37 @@ def measured(groups: dict[str, list[Path]], directories) -> dict:
             found = [Path(d) / r.name / rundir.TRAJECTORY for r in runs for d in directories]
             path = next((p for p in found if p.is_file()), None)
             if path is not None:
-                out[name] = {"run": str(path.parent), **analysis.analyse(rundir.load_trajectory(path),
-                                                                         env.physics.hand_at)}
+                try:
+                    out[name] = {"run": str(path.parent), **analysis.analyse(rundir.load_trajectory(path),
+                                                                             env.physics.hand_at)}
+                except (ValueError, IndexError, KeyError, TypeError) as err:
+                    message = str(err) if str(path) in str(err) else f"{path}: {err}"
+                    raise files.InputError(f"{message} (not a usable trajectory)") from None
         return out
     finally:
         env.physics.free()
 
 
+@command()
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.study", description=__doc__.split("\n\n")[0])
     parser.add_argument("experiments", nargs="+", help="experiment output directories")
     parser.add_argument("--out", type=Path, required=True, help="where table.md, the figures and analysis.json go")
     args = parser.parse_args(argv)
+    if args.out.exists() and not args.out.is_dir():
+        raise files.InputError(f"--out {args.out} exists and is not a directory")
+    # everything is read, checked and drawn before the first file is written
+    groups = cells(args.experiments)
+    table = summarise(groups)
+    text, pngs = markdown(table), draw(table)
+    measures = measured(groups, args.experiments)
     try:
-        groups = cells(args.experiments)
-        table = summarise(groups)
         args.out.mkdir(parents=True, exist_ok=True)
-        files.atomic_write(args.out / "table.md", markdown(table))
-        figures(table, args.out)
-        files.write_json(args.out / "analysis.json", measured(groups, args.experiments))
-    except (files.InputError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
     except OSError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
-    sys.stdout.write(markdown(table))
+        raise files.OutputError(f"cannot write to --out {args.out}: {err.strerror or err}") from None
+    files.atomic_write(args.out / "table.md", text)
+    for name, data in pngs.items():
+        files.atomic_write(args.out / name, data)
+    files.write_json(args.out / "analysis.json", measures)
+    sys.stdout.write(text)
     return 0
