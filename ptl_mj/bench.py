@@ -31,13 +31,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import sys
 import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from ptl_mj.commands import CommandError, command
 from ptl_mj.physics import actuation
 from ptl_mj.physics.arm import callbacks_suspended, load_physics, model_path
 
@@ -337,87 +340,140 @@ def bench_render(seconds: float = 10.0, preset="default") -> dict:
             "gl": os.environ.get("MUJOCO_GL", "auto")}
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m ptl_mj.bench", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="what", required=True)
-    step = sub.add_parser("step", help="µs per physics step, muscles vs motors")
-    step.add_argument("--steps", type=int, default=5000, help="steps per timing (default 5000)")
-    step.add_argument("--repeats", type=int, default=5, help="interleaved repeats; the best is kept (default 5)")
-    step.add_argument("--python-callbacks", action="store_true",
-                      help="time the Python fallback callbacks instead of the C ones")
-    env_cmd = sub.add_parser("env", help="µs per env.step of the ptl_arm task vs per bare physics step")
-    env_cmd.add_argument("--steps", type=int, default=5000, help="steps per timing (default 5000)")
-    env_cmd.add_argument("--repeats", type=int, default=5, help="interleaved repeats; the best is kept (default 5)")
-    train_cmd = sub.add_parser("train", help="learner steps per second, where a step's time goes, peak memory")
-    train_cmd.add_argument("--steps", type=int, default=200_000, help="learner steps per timed run, rounded to "
-                           "whole iterations (default 200000: 20 iterations of T = 10,000)")
-    train_cmd.add_argument("--repeats", type=int, default=5, help="timed runs; best and median are reported "
-                           "(default 5)")
-    train_cmd.add_argument("--config", default="ptl_noise", help="config to time (default ptl_noise)")
-    train_cmd.add_argument("--runs", type=int, help="time RUNS runs trained together (batched, on --threads "
-                           "threads) against one after another")
-    train_cmd.add_argument("--threads", type=int, default=os.cpu_count() or 1,
-                           help="threads for --runs (default: the CPU count)")
-    render_cmd = sub.add_parser("render", help="frames per second of an off-screen video")
-    render_cmd.add_argument("--seconds", type=float, default=10.0, help="length of the motion (default 10)")
-    render_cmd.add_argument("--preset", default="default", help="render preset name or .toml (default default)")
-    sub.add_parser("gym", help="steps/s of the Gymnasium env vs dm_control env.step vs bare mj_step "
-                   "(ptl_mj.gym.bench)", add_help=False)
-    sub.add_parser("sweep", help="runs/minute of a sweep: one at a time, on threads, on Ray "
-                   "(ptl_mj.learn.ray_backend)", add_help=False)
-    args, rest = parser.parse_known_args(argv)
-    if args.what == "sweep":  # the ray extra: its own module and options
-        from ptl_mj.learn import ray_backend
+def _positive(**values) -> None:
+    for name, value in values.items():
+        if value is not None and not value > 0:
+            raise CommandError(f"--{name.replace('_', '-')} must be positive, got {value}")
 
-        return ray_backend.bench_main(rest)
-    if args.what == "gym":  # the gym extra: its own module and options
-        from ptl_mj.gym import bench as gym_bench
 
-        return gym_bench.main(rest)
-    args = parser.parse_args(argv)
-    if args.what == "render":
-        if not args.seconds > 0:
-            parser.error("--seconds must be positive")
-        result = bench_render(args.seconds, args.preset)
-        print(f"render: {result['frames']} frames ({result['size']}, preset {result['preset']}) in "
-              f"{result['wall_s']:.1f} s: {result['frames_per_s']:.1f} frames/s")
-        print(json.dumps(result))
-        return
-    if args.what == "train":
-        if args.steps <= 0:
-            parser.error("--steps must be positive")
-        if args.runs is not None:
-            if args.runs <= 0 or args.threads <= 0:
-                parser.error("--runs and --threads must be positive")
-            result = bench_runs(args.runs, args.steps, args.threads, args.config)
-            print(f"batched: {result['batched_steps_per_s']:,.0f} steps/s   sequential: "
-                  f"{result['sequential_steps_per_s']:,.0f} steps/s   speedup: {result['speedup']:.2f}")
-            print(json.dumps(result))
-            return
-        if args.repeats <= 0:
-            parser.error("--repeats must be positive")
-        result = bench_train(args.steps, args.repeats, args.config)
-        print(breakdown_table(result))
-        print(f"learner: {result['steps_per_s']:,.0f} steps/s best, {result['steps_per_s_median']:,.0f} median "
-              f"of {result['repeats']}, {result['cpu_steps_per_s']:,.0f} per CPU second (the compiled loop "
-              f"alone {result['loop_steps_per_s']:,.0f})   "
-              f"peak memory: {result['peak_rss_mb']:.0f} MB   5 M steps: {5e6 / result['steps_per_s']:.0f} s")
-        print(json.dumps(result))
-        return
-    if args.steps <= 0 or args.repeats <= 0:
-        parser.error("--steps and --repeats must be positive")
-    if args.what == "env":
-        result = bench_env(args.steps, args.repeats)
-        print(f"env.step: {result['env_step_us']:.2f} us   bare mj_step: {result['physics_step_us']:.2f} us   "
-              f"ratio: {result['ratio']:.2f}")
-        print(json.dumps(result))
-        return
+def _loaded(what: str, load, name):
+    """``load(name)``; a name it refuses is one ``error:`` line naming the option."""
+    try:
+        return load(name)
+    except ValueError as err:
+        raise CommandError(f"--{what} {name}: {err}") from None
+
+
+def _run_step(args) -> dict:
+    _positive(steps=args.steps, repeats=args.repeats)
     result = bench_step(args.steps, args.repeats, args.python_callbacks)
     print(f"muscle arm: {result['muscle_us']:.2f} us/step   motor arm: {result['motor_us']:.2f} us/step   "
           f"ratio: {result['ratio']:.2f}")
+    return result
+
+
+def _run_env(args) -> dict:
+    _positive(steps=args.steps, repeats=args.repeats)
+    result = bench_env(args.steps, args.repeats)
+    print(f"env.step: {result['env_step_us']:.2f} us   bare mj_step: {result['physics_step_us']:.2f} us   "
+          f"ratio: {result['ratio']:.2f}")
+    return result
+
+
+def _run_train(args) -> dict:
+    from ptl_mj.learn import config as configs
+
+    _positive(steps=args.steps, repeats=args.repeats, runs=args.runs, threads=args.threads)
+    _loaded("config", configs.load, args.config)
+    if args.runs is not None:
+        result = bench_runs(args.runs, args.steps, args.threads, args.config)
+        print(f"batched: {result['batched_steps_per_s']:,.0f} steps/s   sequential: "
+              f"{result['sequential_steps_per_s']:,.0f} steps/s   speedup: {result['speedup']:.2f}")
+        return result
+    result = bench_train(args.steps, args.repeats, args.config)
+    print(breakdown_table(result))
+    print(f"learner: {result['steps_per_s']:,.0f} steps/s best, {result['steps_per_s_median']:,.0f} median "
+          f"of {result['repeats']}, {result['cpu_steps_per_s']:,.0f} per CPU second (the compiled loop "
+          f"alone {result['loop_steps_per_s']:,.0f})   "
+          f"peak memory: {result['peak_rss_mb']:.0f} MB   5 M steps: {5e6 / result['steps_per_s']:.0f} s")
+    return result
+
+
+def _run_render(args) -> dict:
+    from ptl_mj.viz import presets
+
+    if not math.isfinite(args.seconds):
+        raise CommandError(f"--seconds must be finite, got {args.seconds}")
+    _positive(seconds=args.seconds)
+    result = bench_render(args.seconds, _loaded("preset", presets.load, args.preset))
+    print(f"render: {result['frames']} frames ({result['size']}, preset {result['preset']}) in "
+          f"{result['wall_s']:.1f} s: {result['frames_per_s']:.1f} frames/s")
+    return result
+
+
+def _args_step(p) -> None:
+    p.add_argument("--steps", type=int, default=5000, help="steps per timing (default 5000)")
+    p.add_argument("--repeats", type=int, default=5, help="interleaved repeats; the best is kept (default 5)")
+    p.add_argument("--python-callbacks", action="store_true", help="time the Python fallback callbacks instead of "
+                   "the C ones")
+
+
+def _args_env(p) -> None:
+    p.add_argument("--steps", type=int, default=5000, help="steps per timing (default 5000)")
+    p.add_argument("--repeats", type=int, default=5, help="interleaved repeats; the best is kept (default 5)")
+
+
+def _args_train(p) -> None:
+    p.add_argument("--steps", type=int, default=200_000, help="learner steps per timed run, rounded to "
+                   "whole iterations (default 200000: 20 iterations of T = 10,000)")
+    p.add_argument("--repeats", type=int, default=5, help="timed runs; best and median are reported (default 5)")
+    p.add_argument("--config", default="ptl_noise", help="config to time (default ptl_noise)")
+    p.add_argument("--runs", type=int, help="time RUNS runs trained together (batched, on --threads threads) "
+                   "against one after another")
+    p.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="threads for --runs (default: the CPU "
+                   "count)")
+
+
+def _args_render(p) -> None:
+    p.add_argument("--seconds", type=float, default=10.0, help="length of the motion (default 10)")
+    p.add_argument("--preset", default="default", help="render preset name or .toml (default default)")
+
+
+def _gym_main(argv) -> int:
+    from ptl_mj.gym import bench as gym_bench  # the gym extra: its own module and options
+
+    return gym_bench.main(argv) or 0
+
+
+def _sweep_main(argv) -> int:
+    from ptl_mj.learn import ray_backend  # the ray extra: its own module and options
+
+    return ray_backend.bench_main(argv) or 0
+
+
+# Sub-commands measured here: name -> (help, add its options, run it; returns the JSON printed last)
+MEASURED = {
+    "step": ("µs per physics step, muscles vs motors", _args_step, _run_step),
+    "env": ("µs per env.step of the ptl_arm task vs per bare physics step", _args_env, _run_env),
+    "train": ("learner steps per second, where a step's time goes, peak memory", _args_train, _run_train),
+    "render": ("frames per second of an off-screen video", _args_render, _run_render),
+}
+# Sub-commands with their own module and options: name -> (help, main(argv) -> exit status)
+DELEGATED = {
+    "gym": ("steps/s of the Gymnasium env vs dm_control env.step vs bare mj_step (ptl_mj.gym.bench)", _gym_main),
+    "sweep": ("runs/minute of a sweep: one at a time, on threads, on Ray (ptl_mj.learn.ray_backend)", _sweep_main),
+}
+
+
+@command("bench: interrupted; nothing was written")
+def main(argv=None) -> int:
+    """``python -m ptl_mj.bench WHAT [options]``; the exit status: 0 done, 2 bad input, 1 a failure
+    of the machine or a measurement that does not hold, 130 Ctrl-C."""
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.bench", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="what", required=True)
+    for name, (help_text, add_arguments, _) in MEASURED.items():
+        add_arguments(sub.add_parser(name, help=help_text))
+    for name, (help_text, _) in DELEGATED.items():
+        sub.add_parser(name, help=help_text, add_help=False)
+    args, rest = parser.parse_known_args(argv)
+    if args.what in DELEGATED:
+        return DELEGATED[args.what][1](rest)
+    args = parser.parse_args(argv)
+    result = MEASURED[args.what][2](args)
     print(json.dumps(result))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -677,5 +677,8 @@ def bench_main(argv=None) -> int:
           f"   ray {result['ray_runs_per_min']:.1f} (start-up {result['ray_startup_s']:.1f} s)   metrics equal: "
           f"{'yes' if result['metrics_equal'] else 'NO'}")
     print(json.dumps(result))
+    if not result["metrics_equal"]:  # the same runs gave other metrics on Ray: the measurement does not hold
+        print("error: the runs' metrics on Ray differ from those on threads", file=sys.stderr)
+        return 1
     return 0
 
