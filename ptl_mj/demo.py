@@ -74,4 +74,4 @@ def render_figure(path: str) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
