@@ -357,3 +357,17 @@ def read_provenance(out) -> dict:
     except (OSError, ValueError):
         pass
     return {"recorded": False, "note": "the versions and CPU that produced this run were not recorded"}
+
+
+def runs_provenance(run_dirs) -> dict:
+    """The one provenance record the runs share (each run's first), or, where they differ or some
+    were not recorded, ``{"recorded": False, "note": ..., "distinct": [records]}``."""
+    distinct = []
+    for run_dir in run_dirs:
+        rec = {k: v for k, v in read_provenance(run_dir).items() if k != "resumed_by"}
+        if rec not in distinct:
+            distinct.append(rec)
+    if len(distinct) == 1:
+        return distinct[0]
+    return {"recorded": False, "note": "the runs were produced by different builds or were not all recorded",
+            "distinct": distinct}

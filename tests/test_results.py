@@ -1,6 +1,30 @@
-"""The committed results still follow from the code: the first iterations of two paper runs,
-retrained now, equal ``results/paper`` in every column but ``wall_s``."""
+"""The committed results still follow from the code, on any machine.
 
+On one machine with the locked versions a run is bit for bit the same (``tests/test_train.py``,
+``tests/test_runs.py``, ``tests/test_experiment.py`` compare with ``==``). ``results/paper`` may
+have been written on another CPU or with other versions, where floating point differs in the
+last bits (SIMD dispatch in numpy, torch and libm, numba's code for the host CPU), so these
+tests compare the first iterations of a rerun with a tolerance derived from measurement.
+
+Measured: the largest relative difference over the metric columns (``wall_s`` aside) between
+two builds of ``ptl_noise`` seed 0 — ``results/paper`` as first committed (versions not
+recorded) and a run under the lock on a 2-core Zen 2 EPYC (``tests/data/cross_machine/``) — by
+iteration: 2.1e-13 at 1, 1.0e-13 at 3, 1.3e-13 at 20, 5e-13 at 50, 8e-12 at 100, 2e-11 at 200,
+2e-10 at 250, 1.6e-6 at 300, 8e-2 at 350, 0.2 at 500: the learner amplifies a last-bit
+difference by about 10× per 20 iterations once d has settled, so after ~300 iterations only
+statistics over seeds reproduce. ``qnet`` seed 0 differs by at most 1.4e-13 in its first 3.
+
+So the bound for the first iterations is :data:`ptl_mj.learn.verify.RELATIVE` = 1e-9 (its one home): over 4
+orders of magnitude above what another build gives there, while a changed behaviour exceeds it
+by 5 orders or more (:func:`test_a_changed_behaviour_exceeds_the_bound` checks each of
+:data:`CHANGES`: η, γ, the initial output scale, the phase rule, a noise amplitude changed by
+1 % or less, and eq. 13's ceiling read as a floor. Measured on this project's machine: the
+smallest, the initial output scale, moves them by 1.2e-3 (10⁶ × the bound); η 4.5e-2, γ 9.3e-2,
+sensor noise 1.6e-3, execution noise 8.4e-3, the floor 79; the phase rule changes d). The rows are the iteration-by-iteration metrics; ``d`` (an
+integer) must be equal.
+"""
+
+import csv
 from pathlib import Path
 
 import pytest
@@ -8,17 +32,93 @@ import pytest
 from ptl_mj import rundir
 from ptl_mj.learn import config as configs
 from ptl_mj.learn import train
+from ptl_mj.learn.verify import RELATIVE, compare
 
 ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(__file__).resolve().parent / "data" / "cross_machine"
 ITERATIONS = 3  # of T = 10,000 steps: about 2 s per run
 
 
+def relative_difference(rows, reference) -> float:
+    """The largest relative difference over the metric columns and rows (:func:`ptl_mj.learn.verify.compare`)."""
+    return max(compare(rows, reference).values())
+
+
+def read_rows(path: Path, n: int) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))[:n]
+
+
+def rerun(name: str, tmp_path, **changes) -> list[dict]:
+    raw = configs.load(name)
+    raw.update(iterations=ITERATIONS, seed=0)
+    for key, value in changes.items():
+        table, leaf = key.split("__")
+        raw[table] = {**raw[table], leaf: value}
+    cfg = configs.validate(raw, name=name)
+    train.train(cfg, tmp_path / name, progress=False)
+    return rundir.read_metrics(tmp_path / name)
+
+
 @pytest.mark.parametrize("name", ["qnet", "ptl_noise"])
-def test_first_iterations_equal_results_paper(name, tmp_path):
-    committed = rundir.read_metrics(ROOT / "results" / "paper" / f"{name}-seed0")
-    cfg = configs.with_overrides(configs.load(name), {"iterations": ITERATIONS, "seed": 0}, source=name)
-    rows = train.train(cfg, tmp_path / name, progress=False)
-    again = rundir.read_metrics(tmp_path / name)
-    assert len(rows) == len(again) == ITERATIONS
-    for new, old in zip(again, committed[:ITERATIONS]):
-        assert {k: v for k, v in new.items() if k != "wall_s"} == {k: v for k, v in old.items() if k != "wall_s"}
+def test_first_iterations_match_results_paper(name, tmp_path):
+    """A rerun of the first iterations lies within the measured cross-build bound of the committed run."""
+    committed = rundir.read_metrics(ROOT / "results" / "paper" / f"{name}-seed0")[:ITERATIONS]
+    diff = relative_difference(rerun(name, tmp_path), committed)
+    assert diff <= RELATIVE, f"{name}: relative difference {diff:.2e} from results/paper exceeds {RELATIVE:.0e}"
+
+
+@pytest.mark.parametrize("name", ["qnet", "ptl_noise"])
+@pytest.mark.parametrize("build", ["another-machine", "earlier-versions"])
+def test_other_builds_measured_rows_pass_the_bound(name, build):
+    """The measured rows of other builds (another CPU; earlier versions) agree with the committed
+    run within the bound — the cross-machine case as it can be checked here."""
+    committed = rundir.read_metrics(ROOT / "results" / "paper" / f"{name}-seed0")[:ITERATIONS]
+    other = read_rows(DATA / f"{name}-seed0-first3-{build}.csv", ITERATIONS)
+    assert relative_difference(other, committed) <= RELATIVE
+
+
+CHANGES = {  # a changed default or equation, each small: what the bound must catch
+    "learning rate η +1 %": {"qnet__lr": 0.202},
+    "γ 0.99 -> 0.991": {"qnet__gamma": 0.991},
+    "initial output scale +1 %": {"qnet__init_scale": 0.101},
+    "phase rule 0.9 -> 0.91": {"task__phase_rule": 0.91},
+    "sensor noise amplitude +1 %": {"task__sensor_noise": [4.0, 0.002525]},
+    "execution noise +1 %": {"task__execution_noise": 1.01e-4},
+    "eq. 13's ceiling as a floor": {"task__staircase": "floor"},
+}
+
+
+@pytest.mark.parametrize("change", CHANGES)
+def test_a_changed_behaviour_exceeds_the_bound(change, tmp_path):
+    """Each small change of behaviour moves the first iterations by at least 1e5 × the bound."""
+    reference = rerun("ptl_noise", tmp_path / "reference")
+    changed = rerun("ptl_noise", tmp_path / "changed", **CHANGES[change])
+    assert relative_difference(changed, reference) > 1e5 * RELATIVE, change
+
+
+def _small_run(out: Path) -> Path:
+    raw = configs.load("ptl_noise")
+    raw.update(iterations=2, seed=0)
+    raw["task"] = {**raw["task"], "duration": 0.02}
+    train.train(configs.validate(raw, name="ptl_noise"), out, progress=False)
+    return out
+
+
+def test_verify_passes_a_faithful_run_and_flags_drift(tmp_path, capsys):
+    """``python -m ptl_mj.verify`` exits 0 for a run the code reproduces, 1 for one whose metrics
+    moved by more than the tolerance, and 2 naming the file for a directory that holds no run."""
+    from ptl_mj.learn import verify
+
+    run = _small_run(tmp_path / "run")
+    assert verify.main([str(run), "--iterations", "2"]) == 0
+    rows = rundir.read_metrics(run)
+    rows[1]["mean_hand_error_cm"] *= 1 + 1e-7
+    rundir.write_metrics(run / rundir.METRICS, rows)
+    capsys.readouterr()
+    assert verify.main([str(run), "--iterations", "2"]) == 1
+    out = capsys.readouterr().out
+    assert "mean_hand_error_cm" in out and "NO" in out and "drift:" in out
+    assert verify.main([str(tmp_path / "none"), "--iterations", "2"]) == 2
+    assert "none/config.toml: not found" in capsys.readouterr().err
+    assert verify.main([str(run), "--iterations", str(verify.MAX_ITERATIONS + 1)]) == 2

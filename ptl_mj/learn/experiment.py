@@ -404,19 +404,6 @@ def summarise(out, directories, params: dict | None = None) -> dict:
             entry[key] = {"median": float(med), "iqr": [float(q1), float(q3)],
                           "min": float(values.min()), "max": float(values.max())}
         summary["methods"][name] = entry
-    summary["provenance"] = runs_provenance(Path(out) / d for d in directories)
+    summary["provenance"] = rundir.runs_provenance(Path(out) / d for d in directories)
     return summary
 
-
-def runs_provenance(run_dirs) -> dict:
-    """The one provenance record the runs share (each run's first), or, where they differ or some
-    were not recorded, ``{"recorded": False, "note": ..., "distinct": [records]}``."""
-    distinct = []
-    for run_dir in run_dirs:
-        rec = {k: v for k, v in rundir.read_provenance(run_dir).items() if k != "resumed_by"}
-        if rec not in distinct:
-            distinct.append(rec)
-    if len(distinct) == 1:
-        return distinct[0]
-    return {"recorded": False, "note": "the runs were produced by different builds or were not all recorded",
-            "distinct": distinct}

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure  # no pyplot: no global backend to pick, nothing kept open
 
-from ptl_mj.files import OutputError, atomic_output, parse_toml, read_text
+from ptl_mj import provenance, rundir
+from ptl_mj.files import OutputError, atomic_output, atomic_write, parse_toml, read_text
 from ptl_mj.learn import config as configs
 from ptl_mj.physics.arm import load_physics
 from ptl_mj.physics.names import MUSCLES
@@ -187,9 +188,26 @@ def make_figures(paths, out) -> list[Path]:
         groups.setdefault(r.name, []).append(r)
     physics = load_physics(cls=ptl_arm.Physics)  # the arm's geometry, for postures and hand paths
     try:
-        return _figures(physics, groups, out)
+        written = _figures(physics, groups, out)
     finally:
         physics.free()
+    return written + [write_provenance(runs, out / PROVENANCE)]
+
+
+PROVENANCE = "PROVENANCE.md"
+
+
+def write_provenance(runs, path: Path) -> Path:
+    """``path``: what produced the runs behind the figures (:mod:`ptl_mj.provenance`), one line per
+    distinct build, with the runs it made."""
+    builds: dict[str, list[str]] = {}
+    for r in runs:
+        rec = {k: v for k, v in rundir.read_provenance(r.path).items() if k != "resumed_by"}
+        builds.setdefault(provenance.describe(rec), []).append(r.path.name)
+    lines = ["# What produced these figures", ""]
+    lines += [f"- {build}: {', '.join(sorted(names))}" for build, names in builds.items()]
+    atomic_write(path, "\n".join(lines) + "\n")
+    return path
 
 
 def _figures(physics, groups, out) -> list[Path]:

@@ -1,0 +1,108 @@
+"""Drift check: retrain the first iterations of committed runs and compare them with a measured tolerance.
+
+A run reproduces bit for bit only on the machine and with the versions that wrote it
+(:mod:`ptl_mj.provenance` records both). Elsewhere its metrics differ from the first iteration
+on in the last bits, and the learner amplifies that: measured between two builds of
+``ptl_noise`` seed 0 (``tests/data/cross_machine/``), the largest relative difference over the
+metric columns stays at 1e-13 to 5e-13 for 50 iterations, 8e-12 at 100, 2e-11 at 200, then grows
+about 10× per 20 iterations (1.6e-6 at 300, 0.2 at 500). So the first :data:`MAX_ITERATIONS`
+iterations of a rerun must lie within :data:`RELATIVE` of the committed rows, with ``d`` equal:
+more than 40× the largest measured cross-build difference there, and 10⁶× below the smallest
+change of behaviour tested (``tests/test_results.py``). A longer run can only be compared
+statistically, over seeds (README, "Reproducibility").
+
+:data:`SUBSET` is what ``python -m ptl_mj.verify`` retrains by default: the four methods' seed
+0 of ``results/paper``, :data:`DEFAULT_ITERATIONS` iterations each (about a minute on one core).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from ptl_mj import commands, files, rundir
+from ptl_mj.learn import config as configs
+from ptl_mj.learn import train
+
+RELATIVE = 1e-9
+MAX_ITERATIONS = 200
+DEFAULT_ITERATIONS = 100
+SUBSET = tuple(f"results/paper/{m}-seed0" for m in ("qnet", "qnet_noise", "ptl", "ptl_noise"))
+METRICS = tuple(c for c in rundir.COLUMNS if c not in ("iteration", "d", "wall_s"))
+
+
+@dataclass(frozen=True)
+class Check:
+    """One committed run against its rerun: per metric the largest relative difference."""
+
+    run: str
+    iterations: int
+    differences: dict[str, float]  # metric -> largest relative difference (inf: d or the rows differ)
+
+    @property
+    def within(self) -> bool:
+        return all(v <= RELATIVE for v in self.differences.values())
+
+
+def compare(rows, committed) -> dict[str, float]:
+    """Per metric the largest relative difference of ``rows`` from ``committed``; every metric inf
+    where the rows' count, an iteration number or ``d`` differ."""
+    if len(rows) != len(committed) or any(
+            int(a["iteration"]) != int(b["iteration"]) or int(a["d"]) != int(b["d"]) for a, b in zip(rows, committed)):
+        return {m: math.inf for m in METRICS}
+    return {m: max(abs(float(a[m]) - float(b[m])) / max(abs(float(b[m])), 1e-300) for a, b in zip(rows, committed))
+            for m in METRICS}
+
+
+def check(run_dir: Path, iterations: int, scratch: Path) -> Check:
+    """Retrain the first ``iterations`` of the committed run in ``run_dir`` from its own config."""
+    committed = rundir.read_metrics(run_dir)
+    if len(committed) < iterations:
+        raise commands.CommandError(f"{run_dir / rundir.METRICS}: holds {len(committed)} iterations, "
+                                    f"fewer than the {iterations} to verify")
+    source = str(run_dir / rundir.CONFIG)
+    cfg = configs.loads(files.read_text(run_dir / rundir.CONFIG), source=source)
+    cfg = configs.with_overrides(cfg, {"iterations": iterations}, source=source)
+    rows = train.train(cfg, scratch / run_dir.name, progress=False)
+    return Check(str(run_dir), iterations, compare(rows, committed[:iterations]))
+
+
+def table(checks) -> str:
+    """The report: one line per run and metric."""
+    lines = [f"{'run':<34} {'metric':<22} {'rel. difference':>15}  within {RELATIVE:.0e}"]
+    for c in checks:
+        for metric, diff in c.differences.items():
+            lines.append(f"{c.run:<34} {metric:<22} {diff:>15.2e}  {'yes' if diff <= RELATIVE else 'NO'}")
+    return "\n".join(lines)
+
+
+@commands.command(interrupted="interrupted; nothing was written")
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.verify", description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="*", type=Path, default=[Path(p) for p in SUBSET],
+                        help=f"committed run directories (default: {', '.join(SUBSET)})")
+    parser.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS,
+                        help=f"iterations to retrain per run, 1..{MAX_ITERATIONS} (default {DEFAULT_ITERATIONS})")
+    args = parser.parse_args(argv)
+    if not 1 <= args.iterations <= MAX_ITERATIONS:
+        raise commands.CommandError(f"--iterations {args.iterations}: the tolerance is measured for 1..{MAX_ITERATIONS}")
+    for run in args.runs:
+        for name in (rundir.CONFIG, rundir.METRICS):
+            if not (run / name).is_file():
+                raise commands.CommandError(f"{run / name}: not found (a committed run directory holds both "
+                                            f"{rundir.CONFIG} and {rundir.METRICS})")
+    checks = []
+    with tempfile.TemporaryDirectory(prefix="ptl_mj-verify-") as scratch:
+        for run in args.runs:
+            checks.append(check(run, args.iterations, Path(scratch)))
+            print(f"{run}: {'within' if checks[-1].within else 'OUTSIDE'} the tolerance", flush=True)
+    print(table(checks))
+    bad = [c.run for c in checks if not c.within]
+    if bad:
+        print(f"drift: {', '.join(bad)} differ from the committed results by more than {RELATIVE:.0e}")
+        return 1
+    print(f"all {len(checks)} runs within {RELATIVE:.0e} of the committed results over {args.iterations} iterations")
+    return 0
