@@ -7,19 +7,14 @@ that the elbow muscles' turning points stay on the elbow's bisector (eq. 9).
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import math
-import threading
 from pathlib import Path
 
 import mujoco
 import numpy as np
-from dm_control import mujoco as dm_mujoco
-from dm_control.rl.control import PhysicsError
 
-from ptl_mj.physics import actuation, names
-from ptl_mj.physics.muscle import equilibrium, params_from_model
+from ptl_mj.physics import actuation, model, names
+from ptl_mj.physics.model import SIMULATION_LOCK, callbacks_suspended, model_path  # noqa: F401 (re-exported)
 
 MUSCLES = names.MUSCLES  # re-exported: the muscle order of every per-muscle array
 
@@ -38,73 +33,6 @@ class ArmIds:
         joints = [m.joint(n) for n in names.JOINTS]
         return cls(qpos=np.array([j.qposadr[0] for j in joints]), dof=np.array([j.dofadr[0] for j in joints]),
                    hand_site=int(m.site(names.HAND).id), muscles=np.array([m.actuator(n).id for n in MUSCLES]))
-
-
-def model_path(name: str = "arm.xml") -> Path:
-    """Path of a bundled MJCF: inside the installed package, or ``models/`` of a source checkout."""
-    here = Path(__file__).resolve().parent.parent  # the ptl_mj package
-    for candidate in (here / "models" / name, here.parent / "models" / name):
-        if candidate.is_file():
-            return candidate
-    raise FileNotFoundError(f"model {name!r} not found in {here / 'models'} or {here.parent / 'models'}")
-
-
-class _SimulationLock:
-    """Simulations may run together (shared), but compiling a model (exclusive) unsets the
-    process-global muscle callbacks, so no simulation may run meanwhile. A waiting compile
-    goes before new simulations."""
-
-    def __init__(self):
-        self._cond = threading.Condition()
-        self._running = 0
-        self._compiling = False
-        self._waiting = 0
-
-    @contextlib.contextmanager
-    def shared(self):
-        with self._cond:
-            while self._compiling or self._waiting:
-                self._cond.wait()
-            self._running += 1
-        try:
-            yield
-        finally:
-            with self._cond:
-                self._running -= 1
-                self._cond.notify_all()
-
-    @contextlib.contextmanager
-    def exclusive(self):
-        with self._cond:
-            self._waiting += 1
-            while self._compiling or self._running:
-                self._cond.wait()
-            self._waiting -= 1
-            self._compiling = True
-        try:
-            yield
-        finally:
-            with self._cond:
-                self._compiling = False
-                self._cond.notify_all()
-
-
-SIMULATION_LOCK = _SimulationLock()
-"""Hold ``SIMULATION_LOCK.shared()`` while stepping in a thread beside others that may load models."""
-
-
-@contextlib.contextmanager
-def callbacks_suspended():
-    """MuJoCo's compiler rejects user actuators while actuator callbacks are set (and the
-    callbacks are process-global: no simulation in another thread may run meanwhile)."""
-    with SIMULATION_LOCK.exclusive():
-        had = mujoco.get_mjcb_act_dyn() is not None
-        actuation.uninstall()
-        try:
-            yield
-        finally:
-            if had:
-                actuation.install()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -184,8 +112,12 @@ class Geometry:
         return np.array([self.l12 * sin_g1, -self.l22 * sin_g2, self.l32 * sin_g3, -self.l42 * sin_g4])
 
 
-class Physics(dm_mujoco.Physics):
-    """The arm, with named helpers in the paper's terms. Muscle order: :data:`MUSCLES`."""
+class Physics(model.Physics):
+    """The paper arm, with named helpers in the paper's terms. Muscle order: :data:`MUSCLES`.
+
+    The accessors of :class:`ptl_mj.physics.model.Physics` with one exception kept from before:
+    :meth:`moment_arms` is eq. 8's (4,) vector, each muscle about its own joint;
+    :meth:`~ptl_mj.physics.model.Physics.moment_arm_matrix` is the (4, 2) matrix of every model."""
 
     @property
     def ids(self) -> ArmIds:
@@ -233,41 +165,6 @@ class Physics(dm_mujoco.Physics):
         f = self.data.qfrc_actuator[self.ids.dof]
         return np.array([f[0], (f[1] + f[2]) / 2])
 
-    # -- muscles
-    def tendon_forces(self) -> np.ndarray:
-        """F^T of the four muscles in N (>= 0) at the current state (``act`` and tendon lengths).
-
-        Tendon lengths are those of the last position computation, which ``step()``,
-        ``forward()``, ``reset()`` and ``set_joint_angles()`` keep current.
-        """
-        m, d = self.model.ptr, self.data.ptr
-        out = np.zeros(m.nu)
-        actuation.tendon_forces_at(m.actuator_dyntype, m.actuator_dynprm, m.actuator_biasprm,
-                                   m.actuator_actadr, d.act, d.actuator_length, out)
-        return out[self.ids.muscles]
-
-    def activations(self) -> np.ndarray:
-        """The four activations ā = clamp(a, a_min, 1) that scale the muscles' forces."""
-        m = self.model.ptr
-        ids = self.ids.muscles
-        a = self.data.act[m.actuator_actadr[ids]]
-        return np.clip(a, m.actuator_dynprm[ids, 7], 1.0)
-
-    def fiber_lengths(self) -> np.ndarray:
-        """The four fiber lengths in m."""
-        m = self.model.ptr
-        return self.data.act[m.actuator_actadr[self.ids.muscles] + 1].copy()
-
-    def set_excitation(self, u) -> None:
-        """Set the four excitations. Values outside [0, 1] or NaN raise ``ValueError`` (rejected,
-        not clipped; MuJoCo's ctrlrange would clamp values written to ``data.ctrl`` directly)."""
-        u = np.asarray(u, dtype=float)
-        if u.shape != (4,):
-            raise ValueError(f"excitation needs 4 values (one per muscle), got shape {u.shape}")
-        if not ((u >= 0) & (u <= 1)).all():
-            raise ValueError(f"excitation must lie in [0, 1], got {u.tolist()}")
-        self.data.ctrl[self.ids.muscles] = u
-
     def set_joint_angles(self, theta) -> None:
         """Pose the arm at rest at (θ1, θ2) rad (both elbow halves), kinematics recomputed.
 
@@ -280,70 +177,10 @@ class Physics(dm_mujoco.Physics):
         self.data.qvel[dadr] = 0.0
         self.forward()
 
-    def equilibrate_muscles(self) -> None:
-        """Set each fiber to static equilibrium at the current pose, activation from ``ctrl``."""
-        self.forward()
-        m, d = self.model.ptr, self.data.ptr
-        for i, p in zip(self.ids.muscles, params_from_model(m)):
-            a = min(max(float(d.ctrl[i]), p.minimum_activation), 1.0)
-            j = m.actuator_actadr[i]
-            d.act[j], d.act[j + 1] = a, equilibrium(p, a, float(d.actuator_length[i]))[0]
-        actuation.clear_error(m, d)
-        self.forward()
-
-    # -- stepping and state
-    def step(self, nstep: int = 1) -> None:
-        """Advance ``nstep`` steps; raises :class:`~ptl_mj.physics.actuation.MuscleStateError` naming the
-        muscle whose state turned non-finite or diverged."""
-        try:
-            super().step(nstep)
-        except PhysicsError as err:  # e.g. NaN accelerations: name the muscle if one caused it
-            actuation.raise_if_invalid(self.model.ptr, self.data.ptr, cause=err)
-            raise
-        actuation.raise_if_invalid(self.model.ptr, self.data.ptr)
-
-    def reset(self, keyframe_id=None) -> None:
-        """MuJoCo's reset, then muscles in equilibrium at the initial pose."""
-        super().reset(keyframe_id)
-        self.equilibrate_muscles()
-
-    def copy(self, share_model: bool = False) -> "Physics":
-        """A copy that steps bit-identically to this physics (derived quantities recomputed:
-        dm_control's copy does not carry all of them, and the next step relies on them)."""
-        new = super().copy(share_model)
-        new.forward()
-        return new
-
-    def get_state(self) -> np.ndarray:
-        """The full integration state (``mjSTATE_INTEGRATION``: includes the solver's warm start)."""
-        m, d = self.model.ptr, self.data.ptr
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.empty(mujoco.mj_stateSize(m, spec))
-        mujoco.mj_getState(m, d, state, spec)
-        return state
-
-    def set_state(self, physics_state) -> None:
-        m, d = self.model.ptr, self.data.ptr
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.asarray(physics_state, dtype=float)
-        if state.shape != (mujoco.mj_stateSize(m, spec),):
-            raise ValueError(f"state must have {mujoco.mj_stateSize(m, spec)} values (from get_state()), "
-                             f"got shape {state.shape}")
-        mujoco.mj_setState(m, d, state, spec)
-        mujoco.mj_forward(m, d)
-        actuation.raise_if_invalid(m, d)
-
 
 def load_physics(path: str | Path | None = None, cls: type[Physics] = Physics) -> Physics:
     """Compile ``models/arm.xml`` (or ``path``) as ``cls``, install the muscle callbacks, start at rest."""
     path = Path(path) if path is not None else model_path()
     if not path.is_file():
         raise FileNotFoundError(f"MJCF file not found: {path}")
-    with callbacks_suspended():
-        physics = cls.from_xml_path(str(path))
-        actuation.check_model(physics.model.ptr)
-        params_from_model(physics.model.ptr)  # validates every muscle's numbers
-        actuation.install()
-    with SIMULATION_LOCK.shared():
-        physics.reset()
-    return physics
+    return model.compile_physics(path, cls)
