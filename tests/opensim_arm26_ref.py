@@ -1,14 +1,9 @@
 """OpenSim 4.6's side of the Arm26 comparison (``tests/test_arm26_opensim.py``), built with its API
 from ``tests/data/arm26.osim`` (no stored numbers).
 
-Two OpenSim models:
-
-* ``original``: the .osim as published.
-* ``matched``: the .osim with the three changes that ``models/arm26.xml`` makes to its wrapping
-  (docs/arm26.md), with the numbers read from the compiled MJCF: the ellipsoid BIClonghh becomes a
-  sphere of the MJCF geom's radius; the ellipsoid TRIlonghh is inactive (it is not in TRIlong's
-  MuJoCo path); the cylinder TRIlongglen is made long (MuJoCo's cylinders are infinite). Against
-  ``matched``, MuJoCo checks the translation itself; against ``original``, the cost of the changes.
+The model is the .osim as published, optionally with some wrap objects made inactive
+(``inactive``): the forward-dynamics comparison turns the shoulder's wraps off on both sides
+(the test says why).
 
 Forward dynamics: excitations are piecewise constant, ``u(t_k)`` on ``[t_k, t_k+1)``, exactly as in
 ``tests/opensim_ref.py`` (one Manager chunk per sample, re-initialised).
@@ -26,36 +21,29 @@ osim.Logger.setLevelString("error")
 OSIM = Path(__file__).parent / "data" / "arm26.osim"
 COORDINATES = ("r_shoulder_elev", "r_elbow_flex")
 ACCURACY = 1e-9
-LONG_CYLINDER = 10.0  # m: a finite OpenSim cylinder long enough to act as MuJoCo's infinite one
 
 
-def _build(matched_sphere_radius):
-    """The .osim as an OpenSim Model; with a radius, ``matched`` (see the module docstring)."""
+def _build(inactive):
+    """The .osim as an OpenSim Model, the wrap objects named in ``inactive`` turned off."""
     model = osim.Model(str(OSIM))
-    if matched_sphere_radius is not None:
-        humerus = model.updBodySet().get("r_humerus")
-        wraps = humerus.upd_WrapObjectSet()
-        old = wraps.get("BIClonghh")
-        sphere = osim.WrapSphere()
-        sphere.setName("BIClonghh")
-        sphere.set_radius(float(matched_sphere_radius))
-        sphere.set_translation(old.get_translation())
-        sphere.set_xyz_body_rotation(old.get_xyz_body_rotation())
-        sphere.set_quadrant(old.get_quadrant())
-        wraps.remove(wraps.getIndex("BIClonghh"))
-        humerus.addWrapObject(sphere)
-        wraps.get("TRIlonghh").set_active(False)
-        glen = osim.WrapCylinder.safeDownCast(model.updBodySet().get("base").upd_WrapObjectSet().get("TRIlongglen"))
-        glen.set_length(LONG_CYLINDER)
+    found = set()
+    for b in range(model.getBodySet().getSize()):
+        wraps = model.updBodySet().get(b).upd_WrapObjectSet()
+        for w in range(wraps.getSize()):
+            if wraps.get(w).getName() in inactive:
+                wraps.get(w).set_active(False)
+                found.add(wraps.get(w).getName())
+    if found != set(inactive):
+        raise KeyError(f"no wrap objects {sorted(set(inactive) - found)} in {OSIM}")
     return model
 
 
 class Arm26:
     """One OpenSim Arm26 model, its state, and helpers in MuJoCo's muscle and joint order."""
 
-    def __init__(self, muscles, matched_sphere_radius: float | None = None):
-        self.names, self.radius = tuple(muscles), matched_sphere_radius
-        model = self.model = _build(matched_sphere_radius)
+    def __init__(self, muscles, inactive=()):
+        self.names, self.inactive = tuple(muscles), tuple(inactive)
+        model = self.model = _build(self.inactive)
         self.state = model.initSystem()
         self.coords = [model.getCoordinateSet().get(n) for n in COORDINATES]
         self.muscles = [osim.Thelen2003Muscle.safeDownCast(model.getMuscles().get(n)) for n in muscles]
@@ -84,7 +72,7 @@ class Arm26:
         """Forward dynamics from rest at ``q0`` with muscles in equilibrium at activation
         clamp(u(0), a_min, 1). ``excitation(t)`` → (N,) held on [t_k, t_k+1). Returns ``time``,
         ``angles`` (n+1, M) rad, ``tendon_force`` (n+1, N) N."""
-        model = _build(self.radius)
+        model = _build(self.inactive)
         controller = osim.PrescribedController()
         controller.setName("excitations")
         for name in self.names:
