@@ -133,7 +133,10 @@ def test_lengths_and_moment_arms_match_opensim(physics, report):
 
 
 @pytest.mark.slow
-def test_lengths_and_moment_arms_match_opensim_dense(physics, report):
+def test_lengths_and_moment_arms_match_opensim_dense(physics, report, request):
+    """The long variant (``-m slow``, about 30 s): a 191 x 31 grid."""
+    if "slow" not in (request.config.getoption("markexpr") or ""):
+        pytest.skip("the dense grid runs with -m slow")
     _geometry(physics, report, 191, 31)
 
 
