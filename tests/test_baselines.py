@@ -143,3 +143,352 @@ def test_evaluate_replays_a_phased_policy_on_the_precise_trajectory(tmp_path, ca
     assert group["eval_d1_mean_hand_error_cm"]["values"] == [at_d1["mean_hand_error_cm"]]
     assert cli.main(["--evaluate", str(tmp_path / "missing")]) == 2
     assert "holds no finished baseline run" in capsys.readouterr().err
+
+
+# -- the runs' standard (README "Runs: what is guaranteed and how it is tested")
+
+import builtins  # noqa: E402
+import contextlib  # noqa: E402
+import errno  # noqa: E402
+import io  # noqa: E402
+import math  # noqa: E402
+import os  # noqa: E402
+import pickle  # noqa: E402
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from hypothesis import HealthCheck, event, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from ptl_mj import files  # noqa: E402
+from ptl_mj.baselines import train as runner  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def quiet(fn, *argv):
+    """``fn(argv)`` with its output captured: (exit status, stdout, stderr). An exception escaping
+    ``main`` (a traceback on the command line) fails the test."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        code = fn([str(a) for a in argv])
+    return code, out.getvalue(), err.getvalue()
+
+
+def one_error_line(stderr):
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), stderr
+    return lines[0]
+
+
+def snapshot(folder):
+    return {p.relative_to(folder): p.read_bytes() for p in Path(folder).rglob("*") if p.is_file()}
+
+
+def base_argv(out, algo="ppo", steps=256, *args):
+    return ["--algo", algo, "--steps", steps, "--seed", 3, "--out", out,
+            *(PPO_TINY if algo == "ppo" else SAC_TINY), *args]
+
+
+class Payload:
+    """Unpickling this creates ``path`` (what a crafted file in a run directory would do)."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (builtins.open, (self.path, "w"))
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished SAC run (it holds every kind of file a baseline run has) and its --evaluate."""
+    out = tmp_path_factory.mktemp("finished") / "sac"
+    code, _, err = quiet(cli.main, *base_argv(out, "sac", 200, "--phased"))
+    assert code == 0, err
+    assert quiet(cli.main, "--evaluate", out)[0] == 0
+    return out
+
+
+def test_a_run_holds_no_pickle_and_loads_weights_only(finished):
+    names = {p.name for p in finished.iterdir()}
+    assert {"policy.pt", "replay_buffer.npz", "config.toml", "metrics.csv", "trajectory.npz",
+            "evaluation.json", "evaluation_d1.json"} <= names
+    assert not names & set(runner.LEGACY)
+    import torch
+
+    torch.load(finished / "policy.pt", weights_only=True)  # only tensors, numbers and strings
+    with np.load(finished / "replay_buffer.npz", allow_pickle=False) as data:
+        assert all(data[k].dtype.kind in "biuf" for k in data.files)
+
+
+@pytest.mark.parametrize("name", ["policy.pt", "policy.pt in a tensor's place", "replay_buffer.npz",
+                                  "model.zip", "vecnormalize.pkl", "replay_buffer.pkl"])
+def test_a_crafted_pickle_in_a_run_directory_runs_no_code(finished, tmp_path, name):
+    import shutil
+
+    import torch
+
+    run = tmp_path / "run"
+    shutil.copytree(finished, run)
+    marker = tmp_path / "pwned"
+    target = name.split()[0]
+    if name == "policy.pt":
+        torch.save(Payload(marker), run / target)
+    elif name.startswith("policy.pt"):
+        state = torch.load(run / target, weights_only=True)
+        state["normalizer"]["obs_mean"] = Payload(marker)
+        torch.save(state, run / target)
+    elif target == "replay_buffer.npz":
+        np.savez(run / target, observations=np.array([Payload(marker)], dtype=object))
+    else:  # an earlier version's pickles: never opened, even beside no policy.pt
+        (run / "policy.pt").unlink()
+        (run / target).write_bytes(pickle.dumps(Payload(marker)))
+    before = snapshot(run)
+    for argv in (["--evaluate", run], [*base_argv(run, "sac", 400, "--phased"), "--resume"]):
+        code, _, err = quiet(cli.main, *argv)
+        if target == "replay_buffer.npz" and argv[0] == "--evaluate":
+            assert code == 0  # the evaluation needs no buffer
+            continue
+        line = one_error_line(err)
+        assert code == 2 and str(run) in line and ("refusing to load" in line or "never" in line), line
+        assert not marker.exists()
+        assert snapshot(run) == before
+    assert not marker.exists()
+
+
+def test_a_trajectory_holding_objects_is_refused(tmp_path):
+    marker = tmp_path / "pwned"
+    np.savez(tmp_path / "trajectory.npz", t=np.array([Payload(marker)], dtype=object))
+    with pytest.raises(ValueError, match="not a readable trajectory"):
+        rundir.load_trajectory(tmp_path / "trajectory.npz")
+    assert not marker.exists()
+
+
+def test_a_missing_or_truncated_file_the_evaluation_needs_is_named(finished, tmp_path):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(finished, run)
+    data = (run / "policy.pt").read_bytes()
+    (run / "policy.pt").write_bytes(data[: len(data) // 2])
+    code, _, err = quiet(cli.main, "--evaluate", run)
+    assert code == 2 and f"{run / 'policy.pt'} is corrupt" in one_error_line(err)
+    (run / "policy.pt").unlink()
+    code, _, err = quiet(cli.main, "--evaluate", run)
+    assert code == 2 and f"{run / 'policy.pt'} is missing" in one_error_line(err)
+    legacy = tmp_path / "legacy"  # a committed run of the earlier version: its results, no model
+    shutil.copytree(ROOT / "results" / "baselines" / "ppo-seed0", legacy)
+    code, _, err = quiet(cli.main, "--evaluate", legacy)
+    assert code == 2 and "state.json" in one_error_line(err) and "--force" in err
+
+
+def test_derived_files_are_redone_when_the_run_changes(tmp_path):
+    out = tmp_path / "run"
+    assert quiet(cli.main, *base_argv(out, "ppo", 128, "--phased"))[0] == 0
+    assert quiet(cli.main, "--evaluate", out)[0] == 0
+    old = json.loads((out / "evaluation_d1.json").read_text())
+    assert quiet(cli.main, *base_argv(out, "ppo", 384, "--phased"), "--resume")[0] == 0
+    redone = json.loads((out / "evaluation_d1.json").read_text())
+    assert quiet(cli.main, "--evaluate", out)[0] == 0  # what --evaluate says of the resumed policy
+    assert json.loads((out / "evaluation_d1.json").read_text()) == redone != old
+    assert quiet(cli.main, *base_argv(out, "ppo", 128, "--phased"), "--force")[0] == 0
+    assert not (out / "evaluation_d1.json").exists()
+    assert json.loads((out / "evaluation.json").read_text())["samples"] == 128
+
+
+def test_resume_refuses_a_smaller_budget_than_done_and_changes_nothing(tmp_path):
+    out = tmp_path / "run"
+    assert quiet(cli.main, *base_argv(out, "ppo", 256))[0] == 0
+    before = snapshot(out)
+    code, _, err = quiet(cli.main, *base_argv(out, "ppo", 100), "--resume")
+    assert code == 2 and "already done" in one_error_line(err) and str(out) in err
+    assert snapshot(out) == before
+
+
+@pytest.mark.parametrize("args, key", [
+    (["--set", "clip_range=-1"], "baselines.clip_range"),
+    (["--set", "gae_lambda=5"], "baselines.gae_lambda"),
+    (["--set", "batch_size=1"], "baselines.batch_size"),
+    (["--set", "batch_size=128"], "baselines.batch_size"),  # above n_steps × envs = 64
+    (["--set", "learning_rate=1e300"], "baselines.learning_rate"),
+    (["--set", "log_std_init=1e3"], "baselines.log_std_init"),
+    (["--set", "net=[100000000, 100000000]"], "baselines.net"),
+    (["--set", "task.phased=\"maybe\""], "task.phased"),
+    (["--set", "task.duration=-1"], "task.duration"),
+    (["--set", "n_steps=1099511627776000000"], "baselines.n_steps"),
+    (["--seed", "1099511627776"], "seed"),
+    (["--steps", "0"], "steps"),
+    (["--checkpoint-every", "0"], "--checkpoint-every"),
+    (["--algo", "sac", "--set", "tau=-3"], "baselines.tau"),
+    (["--algo", "sac", "--set", "ent_coef=\"auto_x\""], "baselines.ent_coef"),
+    (["--algo", "sac", "--set", "ent_coef=-1"], "baselines.ent_coef"),
+    (["--algo", "sac", "--set", "buffer_size=100000000000", "--steps", "100000000000"], "memory"),
+])
+def test_a_bad_setting_is_one_line_naming_it_and_creates_nothing(tmp_path, args, key):
+    out = tmp_path / "run"
+    algo = "sac" if "sac" in args else "ppo"
+    args = [a for a in args if a not in ("--algo", "sac")]
+    code, _, err = quiet(cli.main, *base_argv(out, algo), *args)
+    assert code == 2 and key in one_error_line(err)
+    assert not out.exists()
+
+
+def test_a_full_disk_is_one_line_naming_the_file_and_keeps_the_old_files(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    assert quiet(cli.main, *base_argv(out, "ppo", 128))[0] == 0
+    before = snapshot(out)
+
+    def no_space(path, mode="r", *args, **kwargs):
+        if "w" in mode and "_policy." in Path(path).name:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return builtins.open(path, mode, *args, **kwargs)
+
+    monkeypatch.setattr(files, "open", no_space, raising=False)
+    code, _, err = quiet(cli.main, *base_argv(out, "ppo", 256), "--resume")
+    assert code == 1 and f"cannot write {out / 'policy.pt'}: No space left" in one_error_line(err)
+    assert (out / "policy.pt").read_bytes() == before[Path("policy.pt")]
+    assert not [p for p in out.iterdir() if p.name.startswith(files.TEMP_PREFIX)]
+    monkeypatch.undo()
+    code, stdout, _ = quiet(cli.main, *base_argv(out, "ppo", 256), "--resume")
+    assert code == 0 and json.loads(stdout.splitlines()[-1])["samples"] >= 256
+    for name in ("summary.json", "evaluation.json"):
+        failing = f"_{Path(name).stem}."
+
+        def no_space_for(path, mode="r", *args, **kwargs):
+            if "w" in mode and failing in Path(path).name:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            return builtins.open(path, mode, *args, **kwargs)
+
+        monkeypatch.setattr(files, "open", no_space_for, raising=False)
+        if name == "summary.json":
+            code, _, err = quiet(summary.main, tmp_path)
+            where = tmp_path / name
+        else:
+            code, _, err = quiet(cli.main, *base_argv(out, "ppo", 256), "--force")
+            where = out / name
+        assert code == 1 and f"cannot write {where}: No space left" in one_error_line(err)
+        monkeypatch.undo()
+
+
+def test_ctrl_c_exits_130_without_a_traceback_and_the_run_resumes(tmp_path):
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "ptl_mj.baselines", *map(str, base_argv(out, "ppo", 10**7))]
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "policy.pt").is_file() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "Traceback" not in err and "--resume" in err, err
+    done = runner.load_checkpoint(out / "policy.pt")["timesteps"]
+    code, stdout, err = quiet(cli.main, *base_argv(out, "ppo", done + 64), "--resume")
+    assert code == 0, err
+    assert json.loads(stdout.splitlines()[-1])["samples"] >= done + 64
+
+
+# The property test: --set keys drawn valid, invalid, extreme or junk through the CLI.
+EXTREME = st.sampled_from([0.0, -0.0, 1e-300, -1e300, 1e300, math.inf, -math.inf, math.nan, 2**70, -(2**70)])
+TEXT = st.text(st.characters(codec="utf-8", exclude_categories=("Cc", "Cs")), max_size=6)
+JUNK = st.one_of(st.booleans(), TEXT, st.lists(st.integers(-3, 3), max_size=2), st.just({"x": 1}))
+
+
+def either(valid, *bad):
+    return st.one_of(valid, *bad, *bad, EXTREME, JUNK)
+
+
+def number(lo, hi, valid_lo, valid_hi):
+    return either(st.floats(valid_lo, valid_hi), st.floats(lo, hi, allow_nan=False), st.integers(int(lo), int(hi)))
+
+
+# Valid values stay small (a valid draw trains 128 samples in a moment); invalid ones are clearly so.
+SETTINGS = {
+    "reward": either(st.sampled_from(["tracking", "hand", "evaluation"]), st.just("distance")),
+    "symmetric_actions": either(st.booleans(), st.just("no")),
+    "action_repeat": either(st.integers(1, 4), st.integers(-2, 0)),
+    "envs": either(st.integers(1, 2), st.integers(-2, 0), st.just(10**6)),
+    "normalize_obs": either(st.booleans()), "normalize_reward": either(st.booleans()),
+    "net": either(st.lists(st.integers(1, 16), min_size=1, max_size=2), st.lists(st.integers(-2, 3), max_size=2),
+                  st.just([10**9, 10**9])),
+    "learning_rate": number(-1, 10, 1e-5, 1e-2), "gamma": number(-1, 2, 0.5, 1.0),
+    "n_steps": either(st.integers(32, 64), st.integers(-2, 1), st.just(10**15)),
+    "batch_size": either(st.integers(2, 32), st.integers(-2, 1), st.just(10**6)),
+    "n_epochs": either(st.integers(1, 2), st.integers(-2, 0)),
+    "gae_lambda": number(-1, 5, 0, 1), "clip_range": number(-1, 5, 0.05, 1), "ent_coef": number(-1, 5, 0, 0.1),
+    "log_std_init": number(-100, 100, -2, 1),
+    "task.duration": either(st.sampled_from([0.02, 0.05]), st.sampled_from([0.0105, 1e-10, 1e9])),
+    "task.kappa": number(-1, 1, 0, 0.5), "task.phase_rule": number(-1, 2, 0.05, 0.95),
+    "task.execution_noise": either(st.floats(1e-6, 1e-3) | st.just(False), st.floats(-1, 1)),
+    "task.phased": either(st.booleans(), st.just("maybe")),
+    "bogus": JUNK, "task.bogus": JUNK,
+}
+SAC_SETTINGS = {
+    "buffer_size": either(st.integers(1, 10**6), st.integers(-2, 0), st.just(10**15)),
+    "learning_starts": either(st.integers(0, 100), st.integers(-5, -1)),
+    "tau": number(-3, 5, 0.001, 1), "train_freq": either(st.integers(1, 4), st.integers(-2, 0)),
+    "gradient_steps": either(st.integers(1, 2), st.integers(-2, 0)),
+    "ent_coef": either(st.sampled_from(["auto", "auto_0.1"]) | st.floats(0.01, 1), st.just("auto_x"),
+                       st.floats(-1, 0)),
+    "batch_size": either(st.integers(1, 32), st.integers(-2, 0)),
+}
+
+
+def toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "nan" if v != v else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
+
+
+def drawn(algo):
+    pool = {**SETTINGS, **SAC_SETTINGS} if algo == "sac" else SETTINGS
+    keys = sorted(pool)
+    return st.lists(st.sampled_from(keys), min_size=1, max_size=2).map(dict.fromkeys).flatmap(
+        lambda ks: st.fixed_dictionaries({k: pool[k] for k in ks}))
+
+
+def names_key(line, key):
+    table, _, sub = key.rpartition(".")
+    full = key if table else f"baselines.{key}"
+    return full in line or f"{full.rpartition('.')[0]}.{sub!r}" in line or f"{sub!r}" in line
+
+
+NUMERICAL = ("non-finite", "diverged", "MuJoCo flagged", "Stable-Baselines3 refuses")
+
+
+@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["ppo", "sac"]).flatmap(lambda algo: st.tuples(st.just(algo), drawn(algo))))
+def test_any_setting_trains_cleanly_or_is_one_line_naming_its_key(case):
+    algo, perturbed = case
+    with tempfile.TemporaryDirectory() as work, contextlib.chdir(work):
+        sets = [f"{k}={toml_value(v)}" for k, v in perturbed.items()]
+        argv = ["--algo", algo, "--steps", "128", "--seed", "1", "--out", "run", "--quiet",
+                "--set", "task.duration=0.02", "--set", "net=[8]", "--set", "n_steps=32", "--set", "batch_size=16",
+                "--set", "n_epochs=1"] if algo == "ppo" else [
+                "--algo", algo, "--steps", "128", "--seed", "1", "--out", "run", "--quiet",
+                "--set", "task.duration=0.02", "--set", "net=[8]", "--set", "learning_starts=20",
+                "--set", "batch_size=16"]
+        for s in sets:
+            argv += ["--set", s]
+        code, _, err = quiet(cli.main, *argv)
+        event("trained" if code == 0 else "refused")
+        if code == 0:
+            assert (Path("run") / "evaluation.json").is_file() and (Path("run") / "policy.pt").is_file(), err
+            assert {p.parts[0] for p in Path(".").rglob("*")} == {"run"}
+        else:
+            line = one_error_line(err)
+            assert code == 2, line
+            if not any(word in line for word in NUMERICAL):
+                assert any(names_key(line, k) for k in perturbed), (line, perturbed)
+                assert not list(Path(".").iterdir()), "it wrote files"
