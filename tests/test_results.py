@@ -122,3 +122,27 @@ def test_verify_passes_a_faithful_run_and_flags_drift(tmp_path, capsys):
     assert verify.main([str(tmp_path / "none"), "--iterations", "2"]) == 2
     assert "none/config.toml: not found" in capsys.readouterr().err
     assert verify.main([str(run), "--iterations", str(verify.MAX_ITERATIONS + 1)]) == 2
+
+
+def test_verify_summaries_compares_medians_with_the_spread_over_seeds(tmp_path, capsys):
+    """``--summaries A B``: a median that moved less than B's IQR width passes (exit 0), one that
+    moved more fails (exit 1), a method of one seed is reported without a verdict, a file that is
+    no summary is one error line (exit 2)."""
+    import json
+
+    from ptl_mj.learn import verify
+
+    def summary(path, median, iqr, runs=5):
+        entry = {k: {"median": median, "iqr": iqr, "min": 0, "max": 9} for k in verify.SPREAD_KEYS}
+        path.write_text(json.dumps({"methods": {"ptl": {"runs": runs, **entry}}}))
+        return str(path)
+
+    a = summary(tmp_path / "a.json", 2.70, [2.6, 2.8])
+    assert verify.main(["--summaries", a, summary(tmp_path / "b.json", 2.75, [2.6, 2.8])]) == 0
+    assert verify.main(["--summaries", a, summary(tmp_path / "c.json", 3.0, [2.9, 3.1])]) == 1
+    assert "| ptl | mean_hand_error_cm | 2.700 | 3.000 | +0.300 | [2.900, 3.100] | no |" in capsys.readouterr().out
+    assert verify.main(["--summaries", a, summary(tmp_path / "d.json", 3.0, [3.0, 3.0], runs=1)]) == 0
+    assert "one seed: no spread" in capsys.readouterr().out
+    (tmp_path / "e.json").write_text('{"methods": 3}')
+    assert verify.main(["--summaries", a, str(tmp_path / "e.json")]) == 2
+    assert "e.json: no 'methods' table" in capsys.readouterr().err

@@ -70,6 +70,37 @@ def check(run_dir: Path, iterations: int, scratch: Path) -> Check:
     return Check(str(run_dir), iterations, compare(rows, committed[:iterations]))
 
 
+SPREAD_KEYS = ("mean_hand_error_cm", "final_hand_error_cm")
+
+
+def summary_spread(a: dict, b: dict) -> list[dict]:
+    """Per method of two experiment summaries (``summary.json``) and per metric of
+    :data:`SPREAD_KEYS`: both medians, their difference and ``b``'s interquartile range over seeds,
+    and whether the difference lies within that range's width — what reproduces across builds
+    (None for a method of one seed, which has no spread)."""
+    out = []
+    for method in sorted(set(a["methods"]) & set(b["methods"])):
+        for key in SPREAD_KEYS:
+            ma, mb = a["methods"][method][key]["median"], b["methods"][method][key]["median"]
+            q1, q3 = b["methods"][method][key]["iqr"]
+            seeds = int(b["methods"][method]["runs"])
+            out.append({"method": method, "metric": key, "a": ma, "b": mb, "difference": mb - ma, "iqr": [q1, q3],
+                        "within": abs(mb - ma) <= q3 - q1 if seeds > 1 else None})
+    return out
+
+
+def _verdict(within) -> str:
+    return "one seed: no spread" if within is None else "yes" if within else "no"
+
+
+def spread_table(rows) -> str:
+    lines = ["| method | metric | A median | B median | B − A | B's IQR over seeds | within the IQR's width |",
+             "|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['method']} | {r['metric']} | {r['a']:.3f} | {r['b']:.3f} | {r['difference']:+.3f} | "
+              f"[{r['iqr'][0]:.3f}, {r['iqr'][1]:.3f}] | {_verdict(r['within'])} |" for r in rows]
+    return "\n".join(lines)
+
+
 def table(checks) -> str:
     """The report: one line per run and metric."""
     lines = [f"{'run':<34} {'metric':<22} {'rel. difference':>15}  within {RELATIVE:.0e}"]
@@ -86,7 +117,23 @@ def main(argv=None) -> int:
                         help=f"committed run directories (default: {', '.join(SUBSET)})")
     parser.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS,
                         help=f"iterations to retrain per run, 1..{MAX_ITERATIONS} (default {DEFAULT_ITERATIONS})")
+    parser.add_argument("--summaries", nargs=2, type=Path, metavar=("A", "B"),
+                        help="instead: compare two experiments' summary.json per method (medians against B's "
+                             "spread over seeds) and print the table; exit 1 where a median moved more than that")
     args = parser.parse_args(argv)
+    if args.summaries:
+        summaries = [files.read_json(path) for path in args.summaries]
+        for path, summary in zip(args.summaries, summaries):
+            if not isinstance(summary.get("methods"), dict):
+                raise commands.CommandError(f"{path}: no 'methods' table (not an experiment's summary.json)")
+        try:
+            rows = summary_spread(*summaries)
+        except (KeyError, TypeError, ValueError) as err:
+            raise commands.CommandError(f"{args.summaries[0]} or {args.summaries[1]}: a method lacks {err}") from None
+        if not rows:
+            raise commands.CommandError(f"{args.summaries[0]} and {args.summaries[1]} share no method")
+        print(spread_table(rows))
+        return 0 if all(r["within"] is not False for r in rows) else 1
     if not 1 <= args.iterations <= MAX_ITERATIONS:
         raise commands.CommandError(f"--iterations {args.iterations}: the tolerance is measured for 1..{MAX_ITERATIONS}")
     for run in args.runs:
