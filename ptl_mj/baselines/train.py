@@ -6,6 +6,7 @@ The run directory (:mod:`ptl_mj.rundir`'s files where they exist):
 file                    contents
 ======================  =======================================================================
 ``config.toml``         the resolved config (:mod:`ptl_mj.baselines.config`)
+``provenance.json``     versions, commit and CPU of the process that trained it (and of resumes)
 ``metrics.csv``         one row per training episode (env 0's, then env 1's… in the order they
                         end), columns :data:`ptl_mj.rundir.COLUMNS`; ``iteration`` counts episodes
 ``policy.pt``           the checkpoint: the policy's (and value / Q networks') weights and
@@ -44,7 +45,7 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 
-from ptl_mj import rundir
+from ptl_mj import provenance, rundir
 from ptl_mj.baselines import config as configs
 from ptl_mj.files import OutputError, atomic_write, read_text, write_json
 from ptl_mj.gym import OBSERVATION_SLICES, ReachEnv
@@ -59,7 +60,7 @@ FORMAT = "ptl_mj.baselines checkpoint 2"
 CHECKPOINT_KEYS = {"format", "algo", "timesteps", "n_updates", "params", "variables", "normalizer", "rows", "d",
                    "wall_s"}
 _BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
-_OUTPUTS = (METRICS, CHECKPOINT, BUFFER, TRAJECTORY, EVALUATION, *LEGACY)
+_OUTPUTS = (METRICS, CHECKPOINT, BUFFER, TRAJECTORY, EVALUATION, rundir.PROVENANCE, *LEGACY)
 
 
 class ActionRepeat(gymnasium.Wrapper):
@@ -475,6 +476,7 @@ def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started
         started.append(True)
         _clear(out, force)
         atomic_write(out / CONFIG, learn_config.dumps(cfg))
+        rundir.write_provenance(out, provenance.record())
         rundir.write_metrics(out / METRICS, rows)
         total = cfg["steps"] // run.repeat
         bar = Progress(cfg["steps"], what="step", rate_unit="samples", enabled=progress, start=done * run.repeat)
@@ -490,7 +492,6 @@ def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started
         result = {**metrics, "samples": int(model.num_timesteps) * run.repeat, "episodes": len(rows),
                   "train_wall_s": round(wall, 1), "algo": cfg["baselines"]["algo"], "seed": cfg["seed"],
                   "phased": cfg["task"]["phased"], "task": cfg["task"]["name"]}
-        # TODO(provenance): add ptl_mj.provenance.record() to result once that module exists
         write_json(out / EVALUATION, result)
         for d in redo:  # --evaluate's files described the run before it changed: redo them
             if cfg["task"]["phased"] or d == 1:

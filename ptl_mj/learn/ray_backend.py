@@ -56,6 +56,29 @@ CHECKPOINT_STEPS = 2_000_000  # default learner steps between checkpoints (about
 DIVERGED = (FloatingPointError, PhysicsError)  # a run that fails so fails again: no retry
 
 
+WEIGHT_LIMIT = 1e12  # |weight| beyond this: the network diverged (trained weights are of order 1-10)
+
+
+def divergence(out: Path) -> str | None:
+    """Why the run in ``out`` diverged (a metric of its last iteration or a network weight not
+    finite, or a weight beyond :data:`WEIGHT_LIMIT`), or None: such a run is a failed trial,
+    whatever its metrics would make of it."""
+    rows = rundir.read_metrics(out)
+    if rows:
+        bad = [k for k, v in rows[-1].items() if k in experiment.METRICS and not math.isfinite(v)]
+        if bad:
+            return f"diverged: {', '.join(bad)} not finite at iteration {int(rows[-1]['iteration'])}"
+    path = out / rundir.CHECKPOINT
+    if path.is_file():
+        net = rundir.read_checkpoint(path)["learner"].get("net", {})
+        for name, tensor in net.items():
+            values = tensor.detach().double().abs()
+            if values.numel() and not (values <= WEIGHT_LIMIT).all():  # NaN fails the comparison too
+                largest = values.nan_to_num(math.inf).max().item()
+                return f"diverged: network weight {name} reaches {largest:.3g} (limit {WEIGHT_LIMIT:g})"
+    return None
+
+
 class BackendError(RuntimeError):
     """Ray cannot be used as asked (not installed, no cluster at the address); nothing started."""
 
@@ -158,6 +181,10 @@ def _trainable(params: dict, spec: dict) -> None:
                                     not experiment.begun(out), progress=False)
                     except DIVERGED as err:
                         error = f"{name}: {err}"
+                        break
+                    why = divergence(out)
+                    if why is not None:
+                        error = f"{name}: {why}"
                         break
                 lasts.append(rundir.read_metrics(out)[-1])
             result = {"iteration": end if error is None else min(_done(work / n) for n, _ in runs), "node": node}
