@@ -66,8 +66,8 @@
 
   <worldbody>
     <light pos="0.2 -1 1.6" dir="0 1 -1"/>
-    <camera name="side" pos="0.1 -1.45 0.62" xyaxes="1 0 0 0 0 1"/>
-    <camera name="wide" pos="0.1 -2.2 0.6" xyaxes="1 0 0 0 0 1"/>
+    <camera name="side" pos="0.1 -1.75 0.75" xyaxes="1 0 0 0 0 1"/>
+    <camera name="wide" pos="0.0 -2.6 0.75" xyaxes="1 0 0 0 0 1"/>
 
     <!-- base: OpenSim's "base" body, welded to ground 0.8 m above its origin (WeldJoint "offset") -->
     <body name="base" pos="0 0 0.8" euler="1.5707963267948966 0 0">
