@@ -141,14 +141,17 @@ def test_lengths_and_moment_arms_match_opensim_dense(physics, report, request):
 
 
 def test_switch_points_are_where_listed(physics):
-    """OpenSim's path length jumps inside each listed window (so the list stays true)."""
+    """OpenSim's path length jumps inside each listed window, in the scan's steps of 2e-4 rad
+    (a second difference above 2 µm, where the smooth path gives a few nm), so the list stays true."""
     osim = _reference()(tuple(SWITCHES))
     for i, (muscle, windows) in enumerate(SWITCHES.items()):
         for lo, hi in windows:
-            q = np.linspace(lo - 2e-4, hi + 2e-4, 24)
+            q = np.arange(lo - 4e-4, hi + 4e-4, 2e-4)
             lengths = np.array([osim.lengths((v, 1.0))[i] for v in q])
-            smooth = np.abs(np.diff(lengths, 2)).max()
-            assert smooth > 2e-6, f"{muscle}: no wrapping switch in [{lo}, {hi}] rad"
+            assert np.abs(np.diff(lengths, 2)).max() > 2e-6, f"{muscle}: no wrapping switch in [{lo}, {hi}] rad"
+            outside = np.array([osim.lengths((v, 1.0))[i] for v in (lo - SWITCH_MARGIN - 4e-4, lo - SWITCH_MARGIN - 2e-4,
+                                                                    lo - SWITCH_MARGIN)])
+            assert abs(np.diff(outside, 2)[0]) < 2e-6, f"{muscle}: a switch just below {lo} rad"
 
 
 # --------------------------------------------------------------------------- forward dynamics
