@@ -375,18 +375,21 @@ def test_a_full_disk_is_one_line_naming_the_file_and_keeps_the_old_files(tmp_pat
         monkeypatch.undo()
 
 
-def test_ctrl_c_exits_130_without_a_traceback_and_the_run_resumes(tmp_path):
+@pytest.mark.parametrize("workers", [[], pytest.param(["--subproc"], marks=pytest.mark.slow)], ids=["", "subproc"])
+def test_ctrl_c_exits_130_without_a_traceback_and_the_run_resumes(tmp_path, workers):
     out = tmp_path / "run"
-    argv = [sys.executable, "-m", "ptl_mj.baselines", *map(str, base_argv(out, "ppo", 10**7))]
-    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    argv = [sys.executable, "-m", "ptl_mj.baselines", *map(str, base_argv(out, "ppo", 10**7, *workers,
+                                                                           "--set", "envs=2"))]
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     deadline = time.monotonic() + 120
     while not (out / "policy.pt").is_file() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: to the workers too
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err and "--resume" in err, err
     done = runner.load_checkpoint(out / "policy.pt")["timesteps"]
-    code, stdout, err = quiet(cli.main, *base_argv(out, "ppo", done + 64), "--resume")
+    code, stdout, err = quiet(cli.main, *base_argv(out, "ppo", done + 64, "--set", "envs=2"), "--resume")
     assert code == 0, err
     assert json.loads(stdout.splitlines()[-1])["samples"] >= done + 64
 
