@@ -470,7 +470,7 @@ def names_key(line, key):
 NUMERICAL = ("non-finite", "diverged", "MuJoCo flagged", "Stable-Baselines3 refuses")
 
 
-@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(["ppo", "sac"]).flatmap(lambda algo: st.tuples(st.just(algo), drawn(algo))))
 def test_any_setting_trains_cleanly_or_is_one_line_naming_its_key(case):
     algo, perturbed = case
