@@ -16,14 +16,14 @@ from ptl_mj.suite.phased import (PhaseSchedule, allowed_error, geometric_rule, p
 SHORT = 0.05  # s: 50 steps, enough to exercise every path quickly
 
 
-def make(task="reach_stable", **kwargs):
+def make(task="reach_stable", domain="ptl_arm", **kwargs):
     kwargs.setdefault("duration", SHORT)
-    return suite.load("ptl_arm", task, task_kwargs=kwargs)
+    return suite.load(domain, task, task_kwargs=kwargs)
 
 
 @pytest.fixture(params=suite.ALL_TASKS, ids=lambda dt: f"{dt[0]}-{dt[1]}")
 def env(request):
-    environment = make(request.param[1], random=0)
+    environment = make(request.param[1], domain=request.param[0], random=0)
     yield environment
     environment.physics.free()
 
@@ -39,13 +39,14 @@ def rollout(environment, seed=0, steps=None):
 
 # -- conformance, in the manner of dm_control's suite_test.py
 
-def test_all_tasks_lists_the_paper_tasks():
-    assert suite.ALL_TASKS == (("ptl_arm", "reach_stable"), ("ptl_arm", "reach_unstable"))
+def test_all_tasks_lists_the_paper_and_arm26_tasks():
+    assert suite.ALL_TASKS == (("arm26", "reach_stable"), ("arm26", "reach_unstable"),
+                               ("ptl_arm", "reach_stable"), ("ptl_arm", "reach_unstable"))
 
 
 def test_specs_match_observations_and_values_are_finite(env):
     obs_spec, reward_spec = env.observation_spec(), env.reward_spec()
-    assert reward_spec.shape == (4, 2)
+    assert reward_spec.shape == (len(env.physics.muscle_names()), 2)
     steps = rollout(env)
     assert len(steps) == env.task.steps + 1 == int(round(SHORT / 0.001)) + 1
     for ts in steps:
@@ -62,7 +63,7 @@ def test_specs_match_observations_and_values_are_finite(env):
 def test_observations_do_not_alias_between_steps(env):
     first = env.reset().observation
     copies = {k: v.copy() for k, v in first.items()}
-    second = env.step(np.full(4, 0.5)).observation
+    second = env.step(np.full(env.action_spec().shape, 0.5)).observation
     for name in first:
         assert not np.shares_memory(first[name], second[name]), name
         np.testing.assert_array_equal(first[name], copies[name], err_msg=name)
@@ -326,7 +327,7 @@ def test_execution_noise_sd_proportional_to_tendon_force_and_clipped():
 # -- loading and bad input
 
 def test_unknown_domain_or_task_lists_the_valid_ones():
-    with pytest.raises(ValueError, match="valid domains: ptl_arm"):
+    with pytest.raises(ValueError, match="valid domains: arm26, ptl_arm"):
         suite.load("cartpole", "swingup")
     with pytest.raises(ValueError, match="valid tasks: reach_stable, reach_unstable"):
         suite.load("ptl_arm", "reach")

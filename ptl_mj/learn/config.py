@@ -1,7 +1,9 @@
 """Experiment configs: plain TOML in ``train/`` (shipped as ``ptl_mj.configs``), validated on load.
 
-A config has top-level ``method`` (one of :data:`METHODS`), ``seed``, ``iterations`` (K), and
-the tables ``[task]`` (``name`` plus keyword arguments of :mod:`ptl_mj.suite.ptl_arm`'s tasks),
+A config has top-level ``method`` (one of :data:`METHODS`), ``seed``, ``iterations`` (K), ``model``
+(``"arm"``, the paper arm, the default; ``"arm26"``; or the path of a Thelen-muscle MJCF file), and
+the tables ``[task]`` (``name`` plus keyword arguments of the model's tasks: :mod:`ptl_mj.suite.ptl_arm`,
+:mod:`ptl_mj.suite.arm26` or :mod:`ptl_mj.suite.model_arm`; the defaults are the model's),
 ``[qnet]`` (:class:`ptl_mj.learn.qnet.QNetConfig`) and ``[state]`` (the input normalisation). Every
 key has a default; an unknown or mistyped key is an error naming it. The method fixes what the
 paper varies: phased targets (``ptl*``) or d = 1 (``qnet*``), noise on (``*_noise``) or off; the
@@ -11,8 +13,10 @@ noise magnitudes come from ``[task]``.
 from __future__ import annotations
 
 import copy
+import functools
 import inspect
 import math
+import os
 from pathlib import Path
 
 from ptl_mj.learn.qnet import QNetConfig
@@ -30,6 +34,7 @@ DEFAULTS = {
     "method": "ptl_noise",
     "seed": 0,
     "iterations": 500,
+    "model": "arm",  # "arm" (the paper arm), "arm26", or the path of an MJCF file
     "task": None,  # filled below from the task factories' signature
     "qnet": {f.name: f.default for f in QNetConfig.__dataclass_fields__.values()},
     "state": {
@@ -39,24 +44,28 @@ DEFAULTS = {
         "target_velocity_scale": 0.0,  # rad/s per unit input; 0: the target velocity is not an input
     },
 }
-TASKS = suite.TASKS_BY_DOMAIN["ptl_arm"]
-_NOT_IN_TASK_TABLE = ("goal_joint_angles", "phased", "random", "environment_kwargs")  # set by the method, seed
+TASKS = suite.TASKS_BY_DOMAIN["ptl_arm"]  # every model's tasks have these names
+_NOT_IN_TASK_TABLE = ("phased", "random", "environment_kwargs", "model")  # set by the method, the seed, the model
 
 
-def _task_defaults() -> dict:
-    """``[task]``'s defaults: the task factories' keyword defaults (their one home), as TOML values
-    (tuples as lists; ``initial_d`` None as 0, which means T)."""
+def _task_defaults(model: str = "arm") -> dict:
+    """``[task]``'s defaults for ``model``: its task factories' keyword defaults (their one home), as
+    TOML values (tuples as lists; ``initial_d`` None as 0, which means T; other keywords whose default
+    is None, such as the paper arm's ``goal_joint_angles``, are not in the table)."""
+    domain, _ = suite.domain_of(model)
     out = {"name": TASKS[0]}
-    for key, param in inspect.signature(getattr(ptl_arm, TASKS[0])).parameters.items():
-        if key not in _NOT_IN_TASK_TABLE:
-            value = param.default
-            out[key] = 0 if value is None else list(value) if isinstance(value, tuple) else value
+    for key, param in inspect.signature(getattr(suite.task_module(domain), TASKS[0])).parameters.items():
+        value = param.default
+        if key in _NOT_IN_TASK_TABLE or (value is None and key != "initial_d"):
+            continue
+        out[key] = 0 if value is None else list(value) if isinstance(value, tuple) else value
     return out
 
 
 DEFAULTS["task"] = _task_defaults()
 DEFAULTS["qnet"]["hidden"] = list(DEFAULTS["qnet"]["hidden"])
-del DEFAULTS["qnet"]["inputs"]  # follows from [state]: 8, or 10 with the target velocity
+del DEFAULTS["qnet"]["inputs"]  # follows from [state] and the model: 4M, or 5M with the target velocity
+del DEFAULTS["qnet"]["outputs"]  # follows from the model: 2N
 
 
 class ConfigError(ValueError):
@@ -132,8 +141,11 @@ def validate(raw: dict, source: str = "config", name: str = "config") -> dict:
     :class:`ConfigError` naming ``source`` and the key."""
     cfg = copy.deepcopy(DEFAULTS)
     cfg["name"] = _name(source, raw.get("name", name))
+    if "model" in raw:
+        cfg["model"] = _model(source, raw["model"])
+        cfg["task"] = _task_defaults(cfg["model"])
     for key, value in raw.items():
-        if key == "name":
+        if key in ("name", "model"):
             continue
         if key not in DEFAULTS:
             raise ConfigError(f"{source}: unknown key {key!r}; valid: name, {', '.join(DEFAULTS)}")
@@ -141,9 +153,9 @@ def validate(raw: dict, source: str = "config", name: str = "config") -> dict:
             if not isinstance(value, dict):
                 raise ConfigError(f"{source}: [{key}] must be a table")
             for sub, v in value.items():
-                if sub not in DEFAULTS[key]:
-                    raise ConfigError(f"{source}: unknown key {key}.{sub!r}; valid: {', '.join(DEFAULTS[key])}")
-                cfg[key][sub] = _typed(source, f"{key}.{sub}", DEFAULTS[key][sub], v)
+                if sub not in cfg[key]:
+                    raise ConfigError(f"{source}: unknown key {key}.{sub!r}; valid: {', '.join(cfg[key])}")
+                cfg[key][sub] = _typed(source, f"{key}.{sub}", cfg[key][sub], v)
         else:
             cfg[key] = _typed(source, key, DEFAULTS[key], value)
     if cfg["method"] not in METHODS:
@@ -160,6 +172,38 @@ def validate(raw: dict, source: str = "config", name: str = "config") -> dict:
     _check_qnet(cfg, source)
     _check_task(cfg, source)
     return cfg
+
+
+def _model(source, value) -> str:
+    """A config's ``model``: a bundled name (:data:`ptl_mj.suite.MODEL_DOMAINS`) or an existing ``.xml`` file."""
+    if not isinstance(value, str):
+        raise ConfigError(f"{source}: model must be a text (a bundled model or an MJCF path), got {value!r}")
+    if value in suite.MODEL_DOMAINS:
+        return value
+    if not value.endswith(".xml") or not os.path.isfile(value):
+        raise ConfigError(f"{source}: model: {value!r} is neither a bundled model ({', '.join(suite.MODEL_DOMAINS)}) "
+                          "nor an MJCF file (.xml) that exists")
+    return value
+
+
+@functools.lru_cache(maxsize=None)
+def _shape_of(model: str, stamp) -> tuple[int, int]:
+    from ptl_mj.physics import load_physics
+
+    try:
+        physics = load_physics(None if model == "arm" else model)
+    except ValueError as err:
+        raise ConfigError(f"model {model}: {err}") from None
+    try:
+        return len(physics.muscle_names()), len(physics.joint_names())
+    finally:
+        physics.free()
+
+
+def model_shape(model: str) -> tuple[int, int]:
+    """(N muscles, M joints) of a config's ``model``, read from its MJCF (once per file version)."""
+    stamp = None if model in suite.MODEL_DOMAINS else os.stat(model).st_mtime_ns
+    return _shape_of(model, stamp)
 
 
 def _name(source, value) -> str:
@@ -183,7 +227,7 @@ def _check_qnet(cfg: dict, source: str) -> None:
         net = qnet_config(cfg)
     except ValueError as err:
         raise ConfigError(f"{source}: qnet.u_min, qnet.u_max: {err}") from None
-    sizes = (net.inputs, *net.hidden, 8)
+    sizes = (net.inputs, *net.hidden, net.outputs)
     parameters = sum((n_in + 1) * n_out for n_in, n_out in zip(sizes[:-1], sizes[1:]))
     needed, available = parameters * NET_BYTES_PER_PARAMETER, ptl_arm.available_memory()
     if available is not None and needed > available:
@@ -201,7 +245,7 @@ def _check_task(cfg: dict, source: str) -> None:
     if t["execution_noise"] is not False:
         kwargs["execution_noise"] = t["execution_noise"]
     try:
-        env = suite.load("ptl_arm", t["name"], task_kwargs=kwargs)
+        env = suite.load(suite.domain_of(cfg["model"])[0], t["name"], task_kwargs=kwargs)
     except ptl_arm.TaskArgumentError as err:
         raise ConfigError(f"{source}: {', '.join(f'task.{k}' for k in err.keywords)}: {err.reason}") from None
     env.physics.free()
@@ -245,14 +289,23 @@ def step_overrides(iterations: int | None = None, steps: int | None = None) -> d
 
 
 def qnet_config(cfg: dict) -> QNetConfig:
+    """The network of ``cfg``: 4M inputs (5M with the target velocity), 2N outputs for the model's
+    N muscles and M joints."""
     q = dict(cfg["qnet"])
     q["hidden"] = tuple(q["hidden"])
-    q["inputs"] = 10 if cfg["state"]["target_velocity_scale"] > 0 else 8
+    muscles, joints = model_shape(cfg.get("model", "arm"))
+    q["inputs"] = (5 if cfg["state"]["target_velocity_scale"] > 0 else 4) * joints
+    q["outputs"] = 2 * muscles
     return QNetConfig(**q)
 
 
+def domain(cfg: dict) -> str:
+    """The ``ptl_mj.suite.load`` domain of ``cfg``'s model (a name, or the MJCF path)."""
+    return suite.domain_of(cfg.get("model", "arm"))[0]
+
+
 def task_kwargs(cfg: dict, seed: int | None = None) -> dict:
-    """Keyword arguments for ``ptl_mj.suite.load("ptl_arm", cfg["task"]["name"], ...)``."""
+    """Keyword arguments for ``ptl_mj.suite.load(domain(cfg), cfg["task"]["name"], ...)``."""
     phased, noisy = METHODS[cfg["method"]]
     t = cfg["task"]
     kwargs = {key: (tuple(v) if isinstance(v, list) else v) for key, v in t.items() if key != "name"}

@@ -24,17 +24,16 @@ import ctypes
 import functools
 import math
 import threading
+from collections import namedtuple
 from pathlib import Path
 
 import mujoco
 import numba
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.core.extending import intrinsic
 
 from ptl_mj.physics.actuation import tendon_forces_at
-from ptl_mj.suite.evaluation import evaluate
+from ptl_mj.suite.evaluation import evaluate, evaluate_directed  # noqa: F401 (evaluate: re-exported)
+from ptl_mj.suite.kinematics import call_model_data as _call  # noqa: F401 (re-exported)
 from ptl_mj.learn.qnet import choose, conventional_td_step, increment, td_step
 
 OK, MUSCLE_ERROR, NOT_FINITE, MUJOCO_WARNING = 0, 1, 2, 3
@@ -86,105 +85,117 @@ def timers_off():
                 slot.value = _timers_off["callback"]
 
 
-@intrinsic
-def _call(typingctx, fn, m, d):
-    """Call ``void fn(const mjModel*, mjData*)`` given integer addresses."""
-    sig = types.void(types.int64, types.int64, types.int64)
-
-    def codegen(context, builder, signature, args):
-        ptr = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
-        callee = builder.inttoptr(args[0], fnty.as_pointer())
-        builder.call(callee, [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
-        return context.get_dummy_value()
-
-    return sig, codegen
+# The compiled episode's arguments, by what they are (Numba takes named tuples of arrays and numbers).
+Simulation = namedtuple("Simulation", "step1 step2 mptr dptr qpos qvel ctrl act length userdata warnings")
+"""MuJoCo: the addresses of ``mj_step1``/``mj_step2``, of ``mjModel``/``mjData``, and ``mjData``'s arrays."""
+Muscles = namedtuple("Muscles", "dyntype dynprm biasprm actadr ids")
+"""The actuators' parameters (all of them, :func:`~ptl_mj.physics.actuation.tendon_forces_at`) and the N muscles' ids."""
+Coordinates = namedtuple("Coordinates", "qadr dadr count")
+"""The M joint coordinates: (M, G) qpos and dof addresses of each one's joints (the first ``count[j]`` used)."""
+TaskArrays = namedtuple("TaskArrays", "target target_velocity band_low band_high sensor execution directions "
+                                      "v eval_params scales")
+"""The episode's task: :class:`ptl_mj.suite.ptl_arm.EpisodeArrays` (sensor, execution: (0, ·) when off),
+the muscles' (N, M) directions, execution noise v, the evaluation's (p, m, k, e0, κ), the input scales."""
+Network = namedtuple("Network", "params layout work q_next gamma lr code u_max u_min conventional step_size "
+                                "epsilon explore chosen")
+"""The Q-network and its update (:class:`ptl_mj.learn.qnet.OnlineUpdate`)."""
+Recording = namedtuple("Recording", "theta theta_dot s u record excitation activation force")
+"""What the loop writes: θ, θ̇ (the task's arrays), the state and excitation it carries, and, when
+``record``, excitation, activation and tendon force per step ((T + 1, N); (0, N) when not)."""
 
 
 @numba.njit(cache=True, nogil=True)
-def _episode(step1, step2, mptr, dptr, qpos, qvel, ctrl, act, length, userdata, warnings,
-             dyntype, dynprm, biasprm, actadr, qadr, dadr, muscles,
-             target, target_velocity, band_low, band_high, sensor, execution, v, eval_params, scales,
-             params, layout, work, q_next, gamma, lr, code, u_max, u_min,
-             conventional, step_size, epsilon, explore, chosen,
-             theta, theta_dot, s, u, record, rec_excitation, rec_activation, rec_force, parts):
-    """Steps 1..T after the task's reset (step 0); returns (status, step, Σu).
+def _episode(sim, mus, coords, task, net, out, parts):
+    """Steps 1..T after the task's reset (step 0); returns (status, step, Σu). Arguments:
+    :data:`Simulation`, :data:`Muscles`, :data:`Coordinates`, :data:`TaskArrays`, :data:`Network`,
+    :data:`Recording`.
 
     Tendon forces are computed once per state, when execution noise or the recording needs them.
     ``parts`` (:data:`ALL` in training) leaves out the arm's step (no :data:`PHYSICS` bit) or the
     TD step (no :data:`LEARNER` bit), so that a benchmark can time each part inside the loop.
-    ``conventional``: the conventional Q-network (:class:`ptl_mj.learn.qnet.QNetConfig`), its
-    actions in ``chosen``, row k of ``explore`` the uniforms of step k's ε-greedy choice."""
+    ``net.conventional``: the conventional Q-network (:class:`ptl_mj.learn.qnet.QNetConfig`), its
+    actions in ``net.chosen``, row k of ``net.explore`` the uniforms of step k's ε-greedy choice."""
+    qpos, qvel, ctrl, act, length = sim.qpos, sim.qvel, sim.ctrl, sim.act, sim.length
+    dyntype, dynprm, biasprm, actadr, muscles = mus.dyntype, mus.dynprm, mus.biasprm, mus.actadr, mus.ids
+    target, target_velocity, sensor, execution = task.target, task.target_velocity, task.sensor, task.execution
+    scales, v = task.scales, task.v
+    theta, theta_dot, s, u, record = out.theta, out.theta_dot, out.s, out.u, out.record
+    q_next = net.q_next
+    n_mus, n_jnt = muscles.shape[0], theta.shape[1]
     steps = theta.shape[0] - 1
     noisy = execution.shape[0] > 0
     force_all = np.zeros(dyntype.shape[0])
-    reward, s_next = np.zeros((4, 2)), np.zeros(scales.shape[0])
-    evaluation = reward.reshape(8)  # a view: evaluate() writes (4, 2), the TD step reads 8
-    angle_err, velocity_err = np.zeros(2), np.zeros(2)
-    warned = warnings.sum()
+    reward, s_next = np.zeros((n_mus, 2)), np.zeros(scales.shape[0])
+    evaluation = reward.reshape(2 * n_mus)  # a view: the evaluation writes (N, 2), the TD step reads 2N
+    angle_err, velocity_err = np.zeros(n_jnt), np.zeros(n_jnt)
+    warned = sim.warnings.sum()
     total_u = 0.0
     if noisy or record:
         tendon_forces_at(dyntype, dynprm, biasprm, actadr, act, length, force_all)
     if record:
-        _record(0, muscles, force_all, act, actadr, dynprm, rec_activation, rec_force)
+        _record(0, muscles, force_all, act, actadr, dynprm, out.activation, out.force)
     for t in range(steps):
         # before_step: clip, execution noise (eq. 30) from the current tendon forces
-        for i in range(4):
+        for i in range(n_mus):
             x = min(max(u[i], 0.0), 1.0)
             if noisy:
                 x = min(max(x + v * force_all[muscles[i]] * execution[t, i], 0.0), 1.0)
             ctrl[muscles[i]] = x
             if record:
-                rec_excitation[t + 1, i] = x
+                out.excitation[t + 1, i] = x
         if parts & PHYSICS:
-            _call(step2, mptr, dptr)
-            _call(step1, mptr, dptr)
-        if userdata[0] != 0.0:
+            _call(sim.step2, sim.mptr, sim.dptr)
+            _call(sim.step1, sim.mptr, sim.dptr)
+        if sim.userdata[0] != 0.0:
             return MUSCLE_ERROR, t + 1, total_u
-        if warnings.sum() != warned:
+        if sim.warnings.sum() != warned:
             return MUJOCO_WARNING, t + 1, total_u
-        # after_step: the true state
+        # after_step: the true state, each coordinate the sum of its joints
         k = t + 1
-        theta[k, 0] = qpos[qadr[0]]
-        theta[k, 1] = qpos[qadr[1]] + qpos[qadr[2]]
-        theta_dot[k, 0] = qvel[dadr[0]]
-        theta_dot[k, 1] = qvel[dadr[1]] + qvel[dadr[2]]
-        if not (math.isfinite(theta[k, 0]) and math.isfinite(theta[k, 1])):
-            return NOT_FINITE, k, total_u
+        for j in range(n_jnt):
+            q, w = qpos[coords.qadr[j, 0]], qvel[coords.dadr[j, 0]]
+            for g in range(1, coords.count[j]):
+                q += qpos[coords.qadr[j, g]]
+                w += qvel[coords.dadr[j, g]]
+            theta[k, j], theta_dot[k, j] = q, w
+        for j in range(n_jnt):
+            if not math.isfinite(theta[k, j]):
+                return NOT_FINITE, k, total_u
         # get_reward: eq. 20-21 on the true error, to the band [band_low, band_high] (= θ_T by default)
-        for j in range(2):
-            angle_err[j] = min(max(theta[k, j], band_low[k, j]), band_high[k, j]) - theta[k, j]
+        for j in range(n_jnt):
+            angle_err[j] = min(max(theta[k, j], task.band_low[k, j]), task.band_high[k, j]) - theta[k, j]
             velocity_err[j] = target_velocity[k, j] - theta_dot[k, j]
-        evaluate(angle_err, velocity_err, eval_params, reward)
+        evaluate_directed(angle_err, velocity_err, task.directions, task.eval_params, reward)
         # the observed state (eq. 28-29) and the learner (eq. 22, 18)
-        for j in range(2):
+        for j in range(n_jnt):
             a = theta[k, j] + sensor[k, j] if sensor.shape[0] > 0 else theta[k, j]
-            w = theta_dot[k, j] + sensor[k, 2 + j] if sensor.shape[0] > 0 else theta_dot[k, j]
+            w = theta_dot[k, j] + sensor[k, n_jnt + j] if sensor.shape[0] > 0 else theta_dot[k, j]
             s_next[j] = a * scales[j]
-            s_next[2 + j] = w * scales[2 + j]
-            s_next[4 + j] = target[k, j] * scales[4 + j]
-            s_next[6 + j] = (target[k, j] - a) * scales[6 + j]
-            if scales.shape[0] == 10:
-                s_next[8 + j] = target_velocity[k, j] * scales[8 + j]
-        if conventional:
+            s_next[n_jnt + j] = w * scales[n_jnt + j]
+            s_next[2 * n_jnt + j] = target[k, j] * scales[2 * n_jnt + j]
+            s_next[3 * n_jnt + j] = (target[k, j] - a) * scales[3 * n_jnt + j]
+            if scales.shape[0] == 5 * n_jnt:
+                s_next[4 * n_jnt + j] = target_velocity[k, j] * scales[4 * n_jnt + j]
+        if net.conventional:
             if parts & LEARNER:
-                conventional_td_step(params, layout, s, s_next, evaluation, chosen, gamma, lr, code, work, q_next)
-            choose(q_next, explore[k], epsilon, chosen)
-            increment(u, chosen, step_size)
-            for i in range(4):
+                conventional_td_step(net.params, net.layout, s, s_next, evaluation, net.chosen, net.gamma, net.lr,
+                                     net.code, net.work, q_next)
+            choose(q_next, net.explore[k], net.epsilon, net.chosen)
+            increment(u, net.chosen, net.step_size)
+            for i in range(n_mus):
                 total_u += u[i]
         else:
             if parts & LEARNER:
-                td_step(params, layout, s, s_next, evaluation, gamma, lr, code, work, q_next)
-            for i in range(4):
+                td_step(net.params, net.layout, s, s_next, evaluation, net.gamma, net.lr, net.code, net.work, q_next)
+            for i in range(n_mus):
                 inc, dec = q_next[2 * i], q_next[2 * i + 1]
-                u[i] = (inc * u_max + dec * u_min) / (inc + dec)
+                u[i] = (inc * net.u_max + dec * net.u_min) / (inc + dec)
                 total_u += u[i]
         s[:] = s_next
         if noisy or record:  # the new state's forces: the next step's noise, the recording
             tendon_forces_at(dyntype, dynprm, biasprm, actadr, act, length, force_all)
         if record:
-            _record(k, muscles, force_all, act, actadr, dynprm, rec_activation, rec_force)
+            _record(k, muscles, force_all, act, actadr, dynprm, out.activation, out.force)
     return OK, steps, total_u
 
 
@@ -210,7 +221,7 @@ def physics_steps(model, data, controls: np.ndarray) -> None:
 @numba.njit(cache=True, nogil=True)
 def _record(k, muscles, force_all, act, actadr, dynprm, rec_activation, rec_force):
     """Row k: tendon forces and activations ā = clamp(a, a_min, 1) (as ``Physics.activations``)."""
-    for i in range(4):
+    for i in range(muscles.shape[0]):
         m = muscles[i]
         rec_force[k, i] = force_all[m]
         rec_activation[k, i] = min(max(act[actadr[m]], dynprm[m, 7]), 1.0)
@@ -221,36 +232,41 @@ class CompiledEpisode:
 
     def __init__(self, physics, task, update, scales):
         m, d = physics.model.ptr, physics.data.ptr
-        ids = physics.ids
-        qadr, dadr, muscles = ids.qpos, ids.dof, ids.muscles
+        ids = physics.model_ids
         self.physics, self.task, self.update = physics, task, update
-        self._static = (*mj_step_addresses(), m._address, d._address, d.qpos, d.qvel, d.ctrl, d.act,
-                        d.actuator_length, d.userdata, d.warning.number, m.actuator_dyntype, m.actuator_dynprm,
-                        m.actuator_biasprm, m.actuator_actadr, qadr.astype(np.int64), dadr.astype(np.int64),
-                        muscles.astype(np.int64))
+        self._sim = Simulation(*mj_step_addresses(), m._address, d._address, d.qpos, d.qvel, d.ctrl, d.act,
+                               d.actuator_length, d.userdata, d.warning.number)
+        self._muscles = Muscles(m.actuator_dyntype, m.actuator_dynprm, m.actuator_biasprm, m.actuator_actadr,
+                                ids.muscles.astype(np.int64))
+        width = max(len(a) for a in ids.qpos)
+        qadr, dadr = np.zeros((len(ids.qpos), width), np.int64), np.zeros((len(ids.qpos), width), np.int64)
+        for j, (qa, da) in enumerate(zip(ids.qpos, ids.dof)):
+            qadr[j, :len(qa)], dadr[j, :len(da)] = qa, da
+        self._coords = Coordinates(qadr, dadr, np.array([len(a) for a in ids.qpos], np.int64))
         e = task.evaluation
         self._eval = np.array([e.p, e.m, e.k, e.e0, e.kappa])
+        self._directions = np.ascontiguousarray(task.directions, float)
         self._scales = np.asarray(scales, float)
         self._v = task.execution_noise.v if task.execution_noise else 0.0
+        self.muscles = int(ids.muscles.size)
 
     def run(self, s0, u0, record=False, parts=ALL, explore=None):
         """Steps 1..T after ``env.reset()``; returns (status, step, Σu, recordings or None): the
         recordings are excitation, activation and tendon force, rows t = 0..T. ``parts`` other than
         :data:`ALL` is for timing only (the arm or the network then stands still). ``explore``:
-        the conventional network's uniforms, (T + 1, 4)."""
+        the conventional network's uniforms, (T + 1, N)."""
         task, up = self.task, self.update
-        steps = task.steps
-        empty = np.zeros((0, 4))
-        rec = tuple(np.zeros((steps + 1, 4)) for _ in range(3)) if record else (empty, empty, empty)
+        steps, n = task.steps, self.muscles
+        empty = np.zeros((0, n))
+        rec = tuple(np.zeros((steps + 1, n)) for _ in range(3)) if record else (empty, empty, empty)
         ep = task.episode
+        arrays = TaskArrays(ep.target, ep.target_velocity, ep.band_low, ep.band_high,
+                            ep.sensor if ep.sensor is not None else np.zeros((0, 2 * task.joints)),
+                            ep.execution if ep.execution is not None else empty,
+                            self._directions, self._v, self._eval, self._scales)
+        net = Network(up.params, up.layout, up.work, up.q_next, up.gamma, up.lr, up.code, up.u_max, up.u_min,
+                      up.conventional, up.step_size, up.epsilon, empty if explore is None else explore, up.chosen)
+        out = Recording(ep.theta, ep.theta_dot, np.array(s0, float), np.array(u0, float), record, *rec)
         with timers_off():
-            status, step, total = _episode(
-                *self._static, ep.target, ep.target_velocity, ep.band_low, ep.band_high,
-                ep.sensor if ep.sensor is not None else empty,
-                ep.execution if ep.execution is not None else empty,
-                self._v, self._eval, self._scales, up.params, up.layout, up.work, up.q_next,
-                up.gamma, up.lr, up.code, up.u_max, up.u_min,
-                up.conventional, up.step_size, up.epsilon, empty if explore is None else explore, up.chosen,
-                ep.theta, ep.theta_dot,
-                np.array(s0, float), np.array(u0, float), record, *rec, int(parts))
+            status, step, total = _episode(self._sim, self._muscles, self._coords, arrays, net, out, int(parts))
         return status, step, total, (rec if record else None)

@@ -32,17 +32,19 @@ from ptl_mj.suite.rollout import episode_trajectory
 
 
 def state_scales(cfg: dict) -> np.ndarray:
-    """Per-input factors (1/scale); 10 inputs when the target velocity is one (state.target_velocity_scale > 0)."""
+    """Per-input factors (1/scale), each repeated for the model's M joints; 5M inputs when the target
+    velocity is one (state.target_velocity_scale > 0), else 4M."""
     s = cfg["state"]
     scales = [s["angle_scale"], s["velocity_scale"], s["angle_scale"], s["error_scale"]]
     if s["target_velocity_scale"] > 0:
         scales.append(s["target_velocity_scale"])
-    return 1.0 / np.repeat(scales, 2)
+    return 1.0 / np.repeat(scales, configs.model_shape(cfg.get("model", "arm"))[1])
 
 
 def state_vector(angles, velocities, target, target_velocity, scales) -> np.ndarray:
     """The network's input: (θ, θ̇, θ_T, θ_T − θ[, θ̇_T]) of the observed (noisy) state, normalised."""
-    parts = (angles, velocities, target, target - angles) + ((target_velocity,) if len(scales) == 10 else ())
+    with_velocity = len(scales) == 5 * len(angles)
+    parts = (angles, velocities, target, target - angles) + ((target_velocity,) if with_velocity else ())
     return np.concatenate(parts) * scales
 
 
@@ -54,7 +56,7 @@ class Learner:
         self.net = QNetwork(configs.qnet_config(cfg), seed=cfg["seed"])
         self.update = OnlineUpdate(self.net)
         self.scales = state_scales(cfg)
-        self.env = suite.load("ptl_arm", cfg["task"]["name"], task_kwargs=configs.task_kwargs(cfg))
+        self.env = suite.load(configs.domain(cfg), cfg["task"]["name"], task_kwargs=configs.task_kwargs(cfg))
         self.task, self.physics = self.env.task, self.env.physics
         self.compiled = episode.CompiledEpisode(self.physics, self.task, self.update, self.scales)
         self.episodes = 0  # completed: seeds the conventional network's exploration (plain data to checkpoint)
@@ -73,8 +75,8 @@ class Learner:
         s = state_vector(*task.observed(), self.scales)
         explore = None
         if update.conventional:  # ε-greedy draws of this episode, from the seed and the episode's number
-            explore = np.random.default_rng([self.cfg["seed"], self.episodes]).random((task.steps + 1, 4))
-            u = update.act(update.q(s), np.zeros(4), explore[0])
+            explore = np.random.default_rng([self.cfg["seed"], self.episodes]).random((task.steps + 1, task.muscles))
+            u = update.act(update.q(s), np.zeros(task.muscles), explore[0])
         else:
             u = update.excitation(update.q(s))
         status, step, total_u, rec = self.compiled.run(s, u, record=record, explore=explore)
@@ -88,7 +90,7 @@ class Learner:
         task.record_external_steps(physics, step)
         self.episodes += 1
         metrics = task.episode_metrics()
-        metrics["mean_excitation"] = float(total_u / (4 * task.steps))
+        metrics["mean_excitation"] = float(total_u / (task.muscles * task.steps))
         if not math.isfinite(metrics["mean_excitation"]):
             raise FloatingPointError("the Q-network diverged: excitations are not finite")
         traj = episode_trajectory(task, self.cfg["task"]["name"], metrics["d"], *rec) if record else None
@@ -133,7 +135,8 @@ class Policy:
         self.scales = state_scales(cfg)
         self.task_name = cfg["task"]["name"]
         self.task_kwargs = configs.task_kwargs(cfg)
-        self.u = np.zeros(4)  # the conventional network's excitation, kept between steps
+        self.muscles = self.update.outputs // 2
+        self.u = np.zeros(self.muscles)  # the conventional network's excitation, kept between steps
         if d is not None and self.task_kwargs["phased"]:
             self.task_kwargs["initial_d"] = d
 
@@ -144,8 +147,8 @@ class Policy:
         if not self.update.conventional:
             return self.update.excitation(q)
         if time_step.first():  # greedy (no exploration), from rest, as in training
-            self.u = np.zeros(4)
-        self.u = self.update.act(q, self.u, np.ones(4))
+            self.u = np.zeros(self.muscles)
+        self.u = self.update.act(q, self.u, np.ones(self.muscles))
         return self.u
 
 

@@ -1,8 +1,8 @@
-"""The improved Q-network (paper §3.1.2-3.1.3): an MLP with 2n = 8 sigmoid outputs, the
-preference layer (eq. 18) and the online semi-gradient TD update (eq. 22).
+"""The improved Q-network (paper §3.1.2-3.1.3): an MLP with 2N sigmoid outputs for N muscles (the
+paper arm: 8), the preference layer (eq. 18) and the online semi-gradient TD update (eq. 22).
 
 Output unit 2i is Q_{i,1} ("increase" muscle i), unit 2i + 1 is Q_{i,2} ("decrease"), matching
-the (4, 2) evaluation of :mod:`ptl_mj.suite.evaluation`.
+the (N, 2) evaluation of :mod:`ptl_mj.suite.evaluation`.
 
 The parameters live in a torch module (:class:`QNetwork`), which defines the model, saves and
 loads it, and computes the reference update with autograd (:func:`td_update`). The learner's
@@ -34,7 +34,7 @@ KINDS = ("improved", "conventional")  # the paper's Q-network (eq. 18, 22), or t
 class QNetConfig:
     """hidden: hidden layer widths; activation: one of :data:`ACTIVATIONS`; lr: η; gamma: γ;
     u_max, u_min: the preference layer's bounds (eq. 18), 0 ≤ u_min < u_max ≤ 1; inputs: the
-    state size; init_scale: the output layer's initial weights are scaled by this.
+    state size (4M or 5M for M joints); outputs: 2N for N muscles; init_scale: the output layer's initial weights are scaled by this.
 
     kind: ``"improved"`` (the default: every output learns its own evaluation, eq. 22, and the
     excitation is the preference layer's, eq. 18) or ``"conventional"``, the Q-network §3.1.2
@@ -55,11 +55,14 @@ class QNetConfig:
     kind: str = "improved"
     step: float = 0.01  # conventional: excitation change per 1 ms step (full range in 0.1 s)
     epsilon: float = 0.05  # conventional: probability of a random action, per muscle and step
+    outputs: int = 8  # 2N: the paper arm's 4 muscles unless the model says otherwise
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(self.hidden))
         if not (isinstance(self.inputs, int) and self.inputs > 0):
             raise ValueError(f"qnet inputs must be a positive integer, got {self.inputs!r}")
+        if not (isinstance(self.outputs, int) and self.outputs > 0 and self.outputs % 2 == 0):
+            raise ValueError(f"qnet outputs must be a positive even integer (2 per muscle), got {self.outputs!r}")
         if not self.hidden or not all(isinstance(h, int) and h > 0 for h in self.hidden):
             raise ValueError(f"qnet hidden must be a non-empty list of positive integers, got {self.hidden!r}")
         if self.activation not in ACTIVATIONS:
@@ -107,7 +110,7 @@ def work_size(lay: np.ndarray) -> int:
 
 
 class QNetwork(torch.nn.Module):
-    """MLP: inputs → hidden (activation) → 8 sigmoid units. float64 throughout.
+    """MLP: inputs → hidden (activation) → 2N sigmoid units. float64 throughout.
 
     Every parameter is a view of ``flat`` (laid out by :func:`layout`): ``load_state_dict`` copies
     into it, so the compiled update sees a loaded checkpoint; casting or moving the module
@@ -117,7 +120,7 @@ class QNetwork(torch.nn.Module):
         super().__init__()
         self.config = config
         gen = torch.Generator().manual_seed(int(seed))
-        sizes = (config.inputs, *config.hidden, 8)
+        sizes = (config.inputs, *config.hidden, config.outputs)
         self.layers = torch.nn.ModuleList()
         for k, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
             layer = torch.nn.Linear(n_in, n_out, dtype=torch.float64)
@@ -149,7 +152,7 @@ class QNetwork(torch.nn.Module):
 
 
 def preference(q, u_max: float = 1.0, u_min: float = 0.0):
-    """Eq. 18: u_i = (Q_{i,1}·u_max + Q_{i,2}·u_min)/(Q_{i,1} + Q_{i,2}), q of shape (..., 8)."""
+    """Eq. 18: u_i = (Q_{i,1}·u_max + Q_{i,2}·u_min)/(Q_{i,1} + Q_{i,2}), q of shape (..., 2N)."""
     q = np.asarray(q)
     inc, dec = q[..., 0::2], q[..., 1::2]
     return (inc * u_max + dec * u_min) / (inc + dec)
@@ -162,7 +165,7 @@ def td_update(net: QNetwork, state, next_state, evaluation, lr: float | None = N
     cfg = net.config
     s = torch.as_tensor(np.asarray(state, float))
     s1 = torch.as_tensor(np.asarray(next_state, float))
-    e = torch.as_tensor(np.asarray(evaluation, float).reshape(8))
+    e = torch.as_tensor(np.asarray(evaluation, float).reshape(-1))
     with torch.no_grad():
         q_next = net(s1)
     target = e + cfg.gamma * q_next
@@ -344,22 +347,23 @@ class OnlineUpdate:
         self.u_max, self.u_min = float(cfg.u_max), float(cfg.u_min)
         self.conventional = cfg.kind == "conventional"
         self.step_size, self.epsilon = float(cfg.step), float(cfg.epsilon)
-        self.chosen = np.zeros(4, np.int64)  # conventional: the actions taken in the last step
+        self.outputs = int(cfg.outputs)
+        self.chosen = np.zeros(self.outputs // 2, np.int64)  # conventional: the actions taken in the last step
         self.params = net.flat.numpy()  # shares the torch storage: the kernel's steps are the module's
         self.layout = net.layout
         self.work = np.zeros(work_size(self.layout))
-        self.q_next = np.zeros(8)
+        self.q_next = np.zeros(self.outputs)
         self._q_at = int(self.layout[-1, X_AT] + self.layout[-1, N_IN])
 
     def q(self, state) -> np.ndarray:
-        """Q(s), shape (8,)."""
+        """Q(s), shape (2N,)."""
         forward(self.params, self.layout, np.asarray(state, float), self.work, self.code)
-        return self.work[self._q_at:self._q_at + 8].copy()
+        return self.work[self._q_at:self._q_at + self.outputs].copy()
 
     def step(self, state, next_state, evaluation) -> float:
         """One TD step on (s, E, s'); afterwards ``self.q_next`` holds Q(s') from before it."""
         return td_step(self.params, self.layout, np.asarray(state, float), np.asarray(next_state, float),
-                       np.asarray(evaluation, float).reshape(8), self.gamma, self.lr, self.code, self.work,
+                       np.asarray(evaluation, float).reshape(-1), self.gamma, self.lr, self.code, self.work,
                        self.q_next)
 
     def excitation(self, q) -> np.ndarray:
@@ -369,7 +373,7 @@ class OnlineUpdate:
     def conventional_step(self, state, next_state, evaluation) -> float:
         """:func:`conventional_td_step` on the actions in ``self.chosen``."""
         return conventional_td_step(self.params, self.layout, np.asarray(state, float),
-                                    np.asarray(next_state, float), np.asarray(evaluation, float).reshape(8),
+                                    np.asarray(next_state, float), np.asarray(evaluation, float).reshape(-1),
                                     self.chosen, self.gamma, self.lr, self.code, self.work, self.q_next)
 
     def act(self, q, u, explore) -> np.ndarray:

@@ -1,10 +1,19 @@
 """The evaluation that the task returns as its reward (paper eq. 20-21, SPEC §5).
 
 E(e) = p·exp(m·g(e)²) + k with g(e) = min(|e|, e0): increasing in the error, E_min = p + k > 0,
-E_max = p·exp(m·e0²) + k. Per muscle i and action j (0 "increase", 1 "decrease"): muscle i acts
-on joint j(i) in direction σ_i (+1 for the flexors, muscles 1 and 3; −1 for the extensors). With
-that joint's tracking error e = (θ_T − θ_R) + κ·(θ̇_T − θ̇_R), the action that removes the error
-(increase when σ_i·e > 0, else decrease) is evaluated E(e), the other E(0).
+E_max = p·exp(m·e0²) + k. Per joint j the tracking error is e_j = (θ_T − θ_R)_j + κ·(θ̇_T − θ̇_R)_j.
+Per muscle i and action (0 "increase", 1 "decrease"), the error muscle i can remove is
+
+    e_i = Σ_j w_ij·e_j,   w_ij = r_ij(θ*) / ‖r_i(θ*)‖,
+
+with r_ij the moment arm of muscle i about joint j (r = −∂L/∂θ, zero for a joint the muscle
+does not cross) at a fixed reference posture θ* (:func:`muscle_directions`: the middle of the
+joint ranges). The action that removes e_i (increase when e_i > 0, else decrease) is evaluated
+E(e_i), the other E(0). Eq. 20-21 give each muscle one joint j(i) and one direction σ_i; on such
+a model (every muscle crosses one joint, as the paper arm's four) w_i is ±1 on that joint and 0
+elsewhere, and e_i = σ_i·e_{j(i)} is today's formula to the last bit (tested: the products
+by ±1 and 0 and the sum with 0 are exact in IEEE arithmetic). The reading, and the alternatives
+considered, are in ``docs/evaluation_multijoint.md``.
 """
 
 from __future__ import annotations
@@ -16,9 +25,47 @@ import math
 import numba
 import numpy as np
 
-MUSCLE_JOINT = np.array([0, 0, 1, 1])  # j(i): shoulder muscles act on θ1, elbow muscles on θ2
-MUSCLE_SIGN = np.array([1.0, -1.0, 1.0, -1.0])  # σ_i: flexors +1, extensors −1
 ACTIONS = ("increase", "decrease")
+
+
+def muscle_directions(physics, posture=None) -> np.ndarray:
+    """(N, M) w_ij = r_ij(θ*)/‖r_i(θ*)‖: each muscle's unit direction in joint space (see the module
+    doc). θ* is ``posture`` (rad) or the middle of the joint ranges; r_ij is 0 where muscle i does not
+    cross joint j (``physics.muscle_spans()``: the structure decides, not a numerically small slope).
+    Computed on a scratch ``MjData``: the physics' own state is untouched. A muscle whose moment arms
+    all vanish at θ* is an error naming it."""
+    import mujoco
+
+    m = physics.model.ptr
+    theta = np.mean(physics.joint_range(), axis=1) if posture is None else np.asarray(posture, float)
+    scratch = mujoco.MjData(m)
+    ids = physics.model_ids
+    for value, qadr in zip(theta, ids.qpos):
+        scratch.qpos[qadr] = value / len(qadr)
+    mujoco.mj_fwdPosition(m, scratch)
+    jac = np.zeros((m.ntendon, m.nv))
+    mujoco.mju_sparse2dense(jac, scratch.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+    r = np.empty((ids.muscles.size, len(ids.dof)))
+    for j, dofs in enumerate(ids.dof):
+        r[:, j] = -jac[ids.tendons][:, dofs].sum(axis=1) / len(dofs)
+    r = np.where(physics.muscle_spans(), r, 0.0)
+    norm = np.sqrt((r * r).sum(axis=1))
+    for i, n in enumerate(norm):
+        if not (n > 0 and math.isfinite(n)):
+            raise ValueError(f"muscle {physics.muscle_names()[i]!r} has no moment arm about any joint at the "
+                             f"reference posture {np.round(theta, 4).tolist()} rad: it cannot move the arm there")
+    return r / norm[:, None]
+
+
+def paper_arm_directions() -> np.ndarray:
+    """The paper arm's (4, 2) directions: σ_i on joint j(i) (flexors +1, extensors −1), as
+    :func:`muscle_directions` finds them on ``models/arm.xml`` (tested)."""
+    return _PAPER_ARM.copy()
+
+
+# The paper arm's directions, for :func:`evaluate` (the kernel that callers written for the paper
+# arm use, without a directions argument). Every other caller passes the model's own.
+_PAPER_ARM = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,27 +115,37 @@ class Evaluation:
         """(p, m, k, e0, κ) for :func:`evaluate` (built once: :meth:`rewards` runs every step)."""
         return np.array([self.p, self.m, self.k, self.e0, self.kappa])
 
-    def rewards(self, angle_error, velocity_error) -> np.ndarray:
-        """E_{i,j}, shape (4, 2): rows muscles 1-4, columns ("increase", "decrease")."""
-        out = np.empty((4, 2))
-        evaluate(np.asarray(angle_error, float), np.asarray(velocity_error, float), self.params, out)
+    def rewards(self, angle_error, velocity_error, directions=None) -> np.ndarray:
+        """E_{i,a}, shape (N, 2): rows muscles, columns ("increase", "decrease"); ``directions`` the
+        (N, M) :func:`muscle_directions` (None: the paper arm's)."""
+        w = _PAPER_ARM if directions is None else np.asarray(directions, float)
+        out = np.empty((w.shape[0], 2))
+        evaluate_directed(np.asarray(angle_error, float), np.asarray(velocity_error, float), w, self.params, out)
         return out
 
 
-@numba.njit(cache=True)
-def evaluate(angle_error, velocity_error, params, out):
-    """Eq. 20-21 per muscle and action into ``out`` (4, 2); params = (p, m, k, e0, κ).
+@numba.njit(cache=True, nogil=True)
+def evaluate_directed(angle_error, velocity_error, directions, params, out):
+    """Eq. 20-21 per muscle and action into ``out`` (N, 2), muscle i removing the error
+    e_i = Σ_j w_ij·e_j (``directions`` (N, M), see the module doc); params = (p, m, k, e0, κ).
 
     Compiled, and shared by the task and the compiled episode loop so both compute the same bits.
     """
     p, m, k, e0, kappa = params[0], params[1], params[2], params[3], params[4]
     low = p + k
-    for i in range(4):
-        j = MUSCLE_JOINT[i]
-        e = angle_error[j] + kappa * velocity_error[j]
+    for i in range(directions.shape[0]):
+        e = 0.0
+        for j in range(directions.shape[1]):
+            e += directions[i, j] * (angle_error[j] + kappa * velocity_error[j])
         g = min(abs(e), e0)
         high = p * math.exp(m * g * g) + k
-        if MUSCLE_SIGN[i] * e > 0:
+        if e > 0:
             out[i, 0], out[i, 1] = high, low
         else:
             out[i, 0], out[i, 1] = low, high
+
+
+@numba.njit(cache=True, nogil=True)
+def evaluate(angle_error, velocity_error, params, out):
+    """:func:`evaluate_directed` with the paper arm's directions, ``out`` (4, 2)."""
+    evaluate_directed(angle_error, velocity_error, _PAPER_ARM, params, out)

@@ -7,26 +7,34 @@ steps. The task owns the phase schedule: when an episode ends it computes ē_R (
 
 Observation (an ordered dict of fresh float64 arrays):
 
+For a model of N muscles and M joint coordinates (the paper arm: N = 4, M = 2; the order is the
+physics' ``muscle_names()`` and ``joint_names()``):
+
 ====================  =====  ======  ===============================================================
 key                   shape  units   meaning
 ====================  =====  ======  ===============================================================
-``joint_angles``      (2,)   rad     θ1 (shoulder), θ2 (elbow); with sensor noise (eq. 28-29) if on
-``joint_velocities``  (2,)   rad/s   θ̇1, θ̇2; with sensor noise if on
-``target``            (2,)   rad     the phased target θ_T(t) (eq. 13)
-``target_velocity``   (2,)   rad/s   the precise trajectory's velocity at the target's sample; 0 once
+``joint_angles``      (M,)   rad     θ (paper arm: θ1 shoulder, θ2 elbow); with sensor noise (eq. 28-29) if on
+``joint_velocities``  (M,)   rad/s   θ̇; with sensor noise if on
+``target``            (M,)   rad     the phased target θ_T(t) (eq. 13)
+``target_velocity``   (M,)   rad/s   the precise trajectory's velocity at the target's sample; 0 once
                                      the target is the end state (the staircase's own derivative is
                                      0 between jumps)
-``error``             (2,)   rad     ``target`` − ``joint_angles`` (what the agent can measure)
-``activation``        (4,)   1       muscle activations ā (muscle order of :data:`ptl_mj.physics.arm.MUSCLES`)
-``excitation``        (4,)   1       the excitation applied in the last step, after execution noise
-``tendon_force``      (4,)   N       tendon forces F^T at the current state
+``error``             (M,)   rad     ``target`` − ``joint_angles`` (what the agent can measure)
+``activation``        (N,)   1       muscle activations ā (the model's muscle order)
+``excitation``        (N,)   1       the excitation applied in the last step, after execution noise
+``tendon_force``      (N,)   N       tendon forces F^T at the current state
 ====================  =====  ======  ===============================================================
 
-Action: excitations u ∈ [0, 1]⁴ (values outside are clipped; NaN raises ``ValueError``).
+Action: excitations u ∈ [0, 1]^N (values outside are clipped; NaN raises ``ValueError``).
 
-Reward: E_{i,j} of eq. 20-21, shape (4, 2) — row i muscle i, column 0 "increase", 1 "decrease" —
+Reward: E_{i,j} of eq. 20-21, shape (N, 2) — row i muscle i, column 0 "increase", 1 "decrease" —
 computed from the true (noise-free) tracking error after the step (Algorithm 1 measures e_R
-before adding sensor noise). See :mod:`ptl_mj.suite.evaluation`. Discount 1.
+before adding sensor noise). See :mod:`ptl_mj.suite.evaluation` (muscles crossing several joints
+included). Discount 1.
+
+The machinery here serves every model: :mod:`ptl_mj.suite.arm26` (OpenSim's Arm26) and
+:mod:`ptl_mj.suite.model_arm` (any Thelen-muscle MJCF) build the same :class:`Reach` with
+:func:`make_environment`.
 """
 
 from __future__ import annotations
@@ -42,8 +50,10 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
-from ptl_mj.physics import arm, names
-from ptl_mj.suite.evaluation import Evaluation
+from ptl_mj.physics import arm, model, names
+from ptl_mj.suite import kinematics
+from ptl_mj.suite.evaluation import Evaluation, muscle_directions
+from ptl_mj.suite.kinematics import check_in_range  # noqa: F401 (re-exported)
 from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
 from ptl_mj.suite.phased import STAIRCASES, PhaseSchedule, geometric_rule, mean_error, precise_trajectory
 
@@ -140,13 +150,20 @@ def episode_steps(duration, timestep: float = TIMESTEP) -> int:
     return int(round(steps))
 
 
-_OBSERVATION_SIZES = (("joint_angles", 2), ("joint_velocities", 2), ("target", 2), ("target_velocity", 2),
-                      ("error", 2), ("activation", 4), ("excitation", 4), ("tendon_force", 4))
+OBSERVATION_KEYS = ("joint_angles", "joint_velocities", "target", "target_velocity", "error", "activation",
+                    "excitation", "tendon_force")
+
+
+def observation_sizes(muscles: int, joints: int) -> tuple[tuple[str, int], ...]:
+    """(key, size) of each observation entry for N ``muscles`` and M ``joints``."""
+    return tuple((key, muscles if key in ("activation", "excitation", "tendon_force") else joints)
+                 for key in OBSERVATION_KEYS)
 
 
 class Physics(arm.Physics):
     """The arm with the task's geometric helpers: forward and inverse kinematics in the paper's
-    joint angles, and the ghost arm that shows the target posture."""
+    joint angles (:class:`ptl_mj.suite.kinematics.TwoLink`), and the ghost arm that shows the target
+    posture."""
 
     def link_lengths(self) -> tuple[float, float]:
         """(shoulder → elbow, elbow → hand) in m, from the model."""
@@ -156,12 +173,14 @@ class Physics(arm.Physics):
         fore = float(np.linalg.norm(m.site(names.HAND).pos - m.joint(names.ELBOW_LOWER).pos))
         return upper, fore
 
+    @property
+    def kinematics(self) -> kinematics.TwoLink:
+        """The arm's :class:`~ptl_mj.suite.kinematics.TwoLink` (its link lengths from the model)."""
+        return kinematics.TwoLink(*self.link_lengths())
+
     def hand_at(self, theta) -> np.ndarray:
         """Hand (x, z) in m at joint angles ``theta`` (..., 2), analytically."""
-        l1, l2 = self.link_lengths()
-        theta = np.asarray(theta, float)
-        a1, a12 = theta[..., 0], theta[..., 0] + theta[..., 1]
-        return np.stack([l1 * np.sin(a1) + l2 * np.sin(a12), -l1 * np.cos(a1) - l2 * np.cos(a12)], axis=-1)
+        return self.kinematics.hand_at(theta)
 
     def joint_range(self) -> np.ndarray:
         """[[θ1 min, θ1 max], [θ2 min, θ2 max]] in rad (θ2's range is the two halves' sum)."""
@@ -174,18 +193,16 @@ class Physics(arm.Physics):
 
         Raises ``ValueError`` with the reachable radius, or the joint range, if no posture fits.
         """
-        l1, l2 = self.link_lengths()
-        x, z = (float(c) for c in np.asarray(hand, float).reshape(2))
-        r = math.hypot(x, z)
-        if not (abs(l1 - l2) <= r <= l1 + l2):
-            raise ValueError(f"goal ({x}, {z}) m is {r:.4f} m from the shoulder; the hand reaches "
-                             f"{abs(l1 - l2):.4f} to {l1 + l2:.4f} m")
-        c2 = np.clip((r * r - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
-        theta2 = math.acos(c2)
-        theta1 = math.atan2(x, -z) - math.atan2(l2 * math.sin(theta2), l1 + l2 * math.cos(theta2))
-        theta = np.array([theta1, theta2])
-        check_in_range(theta, self.joint_range(), f"goal ({x}, {z}) m")
-        return theta
+        return self.kinematics.inverse(hand, self.joint_range())
+
+    def joint_labels(self) -> tuple[str, ...]:
+        """How messages name the joints."""
+        return ("shoulder θ1", "elbow θ2")
+
+    @property
+    def hand_size(self) -> int:
+        """Coordinates of a hand position: (x, z)."""
+        return 2
 
     def show_target(self, theta) -> None:
         """Pose the translucent ghost arm at joint angles ``theta`` (rad)."""
@@ -198,8 +215,44 @@ class Physics(arm.Physics):
         d.mocap_pos[fore] = (l1 * math.sin(a1), 0.0, -l1 * math.cos(a1))
 
 
+class ModelPhysics(model.Physics):
+    """Any Thelen-muscle model with the task's geometric helpers: its hand (the site ``hand``, else the
+    last body) by MuJoCo's forward kinematics, a numerical inverse, and no ghost arm."""
+
+    @property
+    def kinematics(self) -> kinematics.SiteKinematics:
+        cached = getattr(self, "_cached_kinematics", None)
+        if cached is None or cached[0] is not self.model.ptr:
+            cached = self._cached_kinematics = (self.model.ptr, kinematics.SiteKinematics(self))
+        return cached[1]
+
+    def hand_at(self, theta) -> np.ndarray:
+        """Hand (x, y, z) in m at joint angles ``theta`` (..., M)."""
+        return self.kinematics.hand_at(theta)
+
+    def hand_position(self) -> np.ndarray:
+        """The hand (x, y, z) in m now."""
+        return self.hand_at(self.joint_angles())
+
+    def inverse_kinematics(self, hand) -> np.ndarray:
+        """Joint angles (rad) within the joint ranges putting the hand at (x, y, z) m."""
+        theta = self.kinematics.inverse(hand, self.joint_range())
+        check_in_range(theta, self.joint_range(), f"goal {np.asarray(hand, float).tolist()} m", self.joint_labels())
+        return theta
+
+    def joint_labels(self) -> tuple[str, ...]:
+        return self.joint_names()
+
+    @property
+    def hand_size(self) -> int:
+        return 3
+
+    def show_target(self, theta) -> None:
+        """No ghost arm in a general model (the renderer marks the target hand instead)."""
+
+
 class Environment(control.Environment):
-    """dm_control's ``Environment`` with the task's reward spec ((4, 2) evaluations; the base
+    """dm_control's ``Environment`` with the task's reward spec ((N, 2) evaluations; the base
     class always reports a scalar reward), which says so when used after ``physics.free()``."""
 
     def reward_spec(self):
@@ -221,33 +274,33 @@ class Environment(control.Environment):
                                "environment with ptl_mj.suite.load") from None
 
 
-def check_in_range(theta, joint_range, what) -> None:
-    for j, name in enumerate(("shoulder θ1", "elbow θ2")):
-        lo, hi = joint_range[j]
-        if not lo <= theta[j] <= hi:
-            raise ValueError(f"{what} needs {name} = {theta[j]:.4f} rad, outside the joint range "
-                             f"[{lo:.4f}, {hi:.4f}] rad")
-
-
-def _resolve_goal(physics: Physics, goal, goal_joint_angles) -> np.ndarray:
-    if goal_joint_angles is not None:
-        if goal is not None and goal is not GOAL:
-            raise TypeError("give either goal (hand position, m) or goal_joint_angles (rad), not both")
-        try:
-            theta = np.asarray(goal_joint_angles, float)
-        except (TypeError, ValueError):
-            theta = np.empty(0)
-        if theta.shape != (2,) or not np.isfinite(theta).all():
-            raise TaskArgumentError("goal_joint_angles", f"goal_joint_angles needs 2 finite values in rad, "
-                                                         f"got {goal_joint_angles!r}")
-        _argument("goal_joint_angles", check_in_range, theta, physics.joint_range(), "goal_joint_angles")
-        return theta
+def _joint_angles(physics, key, value) -> np.ndarray:
+    """``value`` as the model's M joint angles (rad) within range, else a :class:`TaskArgumentError` on ``key``."""
+    joints = len(physics.joint_names())
     try:
-        hand = np.asarray(GOAL if goal is None else goal, float)
+        theta = np.asarray(value, float)
+    except (TypeError, ValueError):
+        theta = np.empty(0)
+    if theta.shape != (joints,) or not np.isfinite(theta).all():
+        raise TaskArgumentError(key, f"{key} needs {joints} finite values in rad "
+                                     f"({', '.join(physics.joint_names())}), got {value!r}")
+    _argument(key, check_in_range, theta, physics.joint_range(), key, physics.joint_labels())
+    return theta
+
+
+def _resolve_goal(physics, goal, goal_joint_angles, default_goal=GOAL) -> np.ndarray:
+    if goal_joint_angles is not None:
+        if goal is not None and goal is not default_goal:
+            raise TypeError("give either goal (hand position, m) or goal_joint_angles (rad), not both")
+        return _joint_angles(physics, "goal_joint_angles", goal_joint_angles)
+    size = physics.hand_size
+    try:
+        hand = np.asarray(default_goal if goal is None else goal, float)
     except (TypeError, ValueError):
         hand = np.empty(0)
-    if hand.shape != (2,) or not np.isfinite(hand).all():
-        raise TaskArgumentError("goal", f"goal needs 2 finite values (x, z) in m, got {goal!r}")
+    if hand.shape != (size,) or not np.isfinite(hand).all():
+        axes = "(x, z)" if size == 2 else "(x, y, z)"
+        raise TaskArgumentError("goal", f"goal needs {size} finite values {axes} in m, got {goal!r}")
     return _argument("goal", physics.inverse_kinematics, hand)
 
 
@@ -255,7 +308,15 @@ _E = Evaluation()  # the evaluation's defaults (eq. 20-21), their one home is th
 
 
 def _make(start, kw: dict) -> Environment:
-    """Build the environment of a task factory from its keyword arguments ``kw`` (its ``locals()``)."""
+    """Build the paper arm's environment of a task factory from its keyword arguments ``kw`` (its ``locals()``)."""
+    return make_environment(lambda: arm.load_physics(cls=Physics), start, kw, default_goal=GOAL)
+
+
+def make_environment(load, start, kw: dict, default_goal=None) -> Environment:
+    """The environment of a task factory of any model: ``load()`` the task's physics (a :class:`Physics`
+    or :class:`ModelPhysics`), ``start`` its joint angles (rad; or a callable of the physics),
+    ``kw`` the factory's keyword arguments (its ``locals()``), ``default_goal`` the hand position
+    that ``goal=None`` means (None: ``goal_joint_angles`` is needed)."""
     kw = dict(kw)
     env_kwargs = dict(kw.pop("environment_kwargs") or {})
     for fixed in ("time_limit", "control_timestep", "n_sub_steps"):
@@ -268,14 +329,21 @@ def _make(start, kw: dict) -> Environment:
         _argument(name, Evaluation, **{name: value})
     changed = tuple(name for name, value in evaluation.items() if value != getattr(_E, name)) or tuple(evaluation)
     evaluation = _argument(changed, Evaluation, **evaluation)  # together: E_max = p·exp(m·e0²) + k must be finite
-    physics = arm.load_physics(cls=Physics)
+    physics = load()
     try:
-        check_in_range(np.asarray(start, float), physics.joint_range(), "start")
-        goal = _resolve_goal(physics, kw.pop("goal"), kw.pop("goal_joint_angles"))
+        start = start(physics) if callable(start) else start
+        check_in_range(np.asarray(start, float), physics.joint_range(), "start", physics.joint_labels())
+        goal_kw, goal_angles = kw.pop("goal"), kw.pop("goal_joint_angles")
+        if goal_kw is None and goal_angles is None and default_goal is None:
+            raise TaskArgumentError(("goal", "goal_joint_angles"), "this model's tasks need goal (hand position, "
+                                    "m) or goal_joint_angles (rad)")
+        goal = _resolve_goal(physics, goal_kw, goal_angles, default_goal)
         if physics.timestep() != TIMESTEP:
             raise ValueError(f"the model's timestep is {physics.timestep()} s; ptl_arm's tasks and configs "
                              f"count steps of TIMESTEP = {TIMESTEP} s")
-        task = Reach(start=start, goal=goal, timestep=TIMESTEP, evaluation=evaluation, **kw)
+        directions = muscle_directions(physics)
+        task = Reach(start=start, goal=goal, timestep=TIMESTEP, evaluation=evaluation, directions=directions,
+                     **kw)
         return Environment(physics, task, **env_kwargs)
     except Exception:
         physics.free()
@@ -352,23 +420,25 @@ class EpisodeArrays:
     fixed for the episode. Read these; do not rebind or resize them.
     """
 
-    target: np.ndarray  # (T+1, 2) rad: the phased target θ_T(t) (eq. 13)
-    target_velocity: np.ndarray  # (T+1, 2) rad/s: the precise velocity at the target's sample, 0 at the end
-    theta: np.ndarray  # (T+1, 2) rad: true joint angles θ_R (filled as the episode runs)
-    theta_dot: np.ndarray  # (T+1, 2) rad/s: true joint velocities
-    band_low: np.ndarray  # (T+1, 2) rad: the learner's error is clip(θ_R, band_low, band_high) − θ_R;
+    target: np.ndarray  # (T+1, M) rad: the phased target θ_T(t) (eq. 13)
+    target_velocity: np.ndarray  # (T+1, M) rad/s: the precise velocity at the target's sample, 0 at the end
+    theta: np.ndarray  # (T+1, M) rad: true joint angles θ_R (filled as the episode runs)
+    theta_dot: np.ndarray  # (T+1, M) rad/s: true joint velocities
+    band_low: np.ndarray  # (T+1, M) rad: the learner's error is clip(θ_R, band_low, band_high) − θ_R;
     band_high: np.ndarray  # both are ``target`` itself by default, the band between θ and θ_T for "region"
-    sensor: np.ndarray | None  # (T+1, 4): sensor noise on (θ, θ̇) (eq. 28-29), None when off
-    execution: np.ndarray | None  # (T, 4): the unit normal draws of execution noise (eq. 30), None when off
+    sensor: np.ndarray | None  # (T+1, 2M): sensor noise on (θ, θ̇) (eq. 28-29), None when off
+    execution: np.ndarray | None  # (T, N): the unit normal draws of execution noise (eq. 30), None when off
 
 
 class Reach(base.Task):
     """Point-to-point reach from ``start`` to ``goal`` (rad) with phased targets; see the module doc."""
 
     def __init__(self, *, start, goal, duration, timestep, phased, initial_d, phase_rule, sensor_noise,
-                 execution_noise, evaluation, staircase, progress_error, error_signal, sensor_count, random):
+                 execution_noise, evaluation, staircase, progress_error, error_signal, sensor_count, random,
+                 directions=None):
         """Every argument as :func:`reach_stable`'s (whose signature holds the defaults), with ``start``
-        and ``goal`` in rad, ``timestep`` in s and ``evaluation`` an :class:`Evaluation`.
+        and ``goal`` in rad, ``timestep`` in s, ``evaluation`` an :class:`Evaluation` and ``directions``
+        the model's (N, M) :func:`~ptl_mj.suite.evaluation.muscle_directions` (None: the paper arm's).
 
         The open readings (SPEC §9), the literal one the default:
 
@@ -400,6 +470,14 @@ class Reach(base.Task):
         self.start = np.asarray(start, float)
         self.goal = np.asarray(goal, float)
         self.evaluation = evaluation
+        from ptl_mj.suite.evaluation import paper_arm_directions
+
+        self.directions = np.array(paper_arm_directions() if directions is None else directions, float)
+        self.muscles, self.joints = self.directions.shape
+        if self.start.shape != (self.joints,) or self.goal.shape != (self.joints,):
+            raise ValueError(f"start and goal need {self.joints} joint angles, got {self.start.shape}, "
+                             f"{self.goal.shape}")
+        self._hand_precise = None
         self.sensor_noise = _argument("sensor_noise", _sensor, sensor_noise, sensor_count)
         self.execution_noise = _argument("execution_noise", _execution, execution_noise)
         rule = _argument("phase_rule", _phase_rule, phase_rule)
@@ -429,18 +507,18 @@ class Reach(base.Task):
 
     # -- dm_control Task API
     def action_spec(self, physics):
-        return specs.BoundedArray((4,), np.float64, 0.0, 1.0, name="excitation")
+        return specs.BoundedArray((self.muscles,), np.float64, 0.0, 1.0, name="excitation")
 
     def observation_spec(self, physics):
-        return collections.OrderedDict(
-            (name, specs.Array((size,), np.float64, name=name)) for name, size in _OBSERVATION_SIZES)
+        return collections.OrderedDict((name, specs.Array((size,), np.float64, name=name))
+                                       for name, size in observation_sizes(self.muscles, self.joints))
 
     def reward_spec(self):
         e = self.evaluation
-        return specs.BoundedArray((4, 2), np.float64, e.minimum, e.maximum, name="evaluation")
+        return specs.BoundedArray((self.muscles, 2), np.float64, e.minimum, e.maximum, name="evaluation")
 
     def initialize_episode(self, physics):
-        physics.set_excitation(np.zeros(4))
+        physics.set_excitation(np.zeros(self.muscles))
         physics.set_joint_angles(self.start)
         physics.equilibrate_muscles()
         self._t = 0
@@ -448,12 +526,12 @@ class Reach(base.Task):
         self._target = self.precise[idx]
         self._target_velocity = np.where((idx < self.steps)[:, None], self._velocity, 0.0)
         self._target_changed = np.r_[True, idx[1:] != idx[:-1]]
-        self._theta = np.empty((self.steps + 1, 2))
-        self._theta_dot = np.empty((self.steps + 1, 2))
-        self._excitation = np.zeros(4)
-        self._sensor = (self.sensor_noise.draw(self.random, (self.steps + 1, 4))
+        self._theta = np.empty((self.steps + 1, self.joints))
+        self._theta_dot = np.empty((self.steps + 1, self.joints))
+        self._excitation = np.zeros(self.muscles)
+        self._sensor = (self.sensor_noise.draw(self.random, (self.steps + 1, 2 * self.joints))
                         if self.sensor_noise else None)
-        self._execution = (self.execution_noise.draw(self.random, (self.steps, 4))
+        self._execution = (self.execution_noise.draw(self.random, (self.steps, self.muscles))
                            if self.execution_noise else None)
         if self.readings["error_signal"] == "region":
             low, high = np.minimum(self.precise, self._target), np.maximum(self.precise, self._target)
@@ -466,10 +544,10 @@ class Reach(base.Task):
     def before_step(self, action, physics):
         u = np.asarray(action)
         if u.dtype.kind not in "biuf":
-            raise ValueError(f"action must be 4 real excitations, got {u.dtype} values: {action!r}")
+            raise ValueError(f"action must be {self.muscles} real excitations, got {u.dtype} values: {action!r}")
         u = u.astype(np.float64)
-        if u.shape != (4,):
-            raise ValueError(f"action needs 4 excitations (one per muscle), got shape {u.shape}")
+        if u.shape != (self.muscles,):
+            raise ValueError(f"action needs {self.muscles} excitations (one per muscle), got shape {u.shape}")
         if np.isnan(u).any():
             raise ValueError(f"action contains NaN: {u.tolist()}")
         u = np.clip(u, 0.0, 1.0)
@@ -490,8 +568,8 @@ class Reach(base.Task):
         t = self._t
         angles, velocities = self._theta[t].copy(), self._theta_dot[t].copy()
         if self._sensor is not None:
-            angles += self._sensor[t, :2]
-            velocities += self._sensor[t, 2:]
+            angles += self._sensor[t, :self.joints]
+            velocities += self._sensor[t, self.joints:]
         return angles, velocities, self._target[t].copy(), self._target_velocity[t].copy()
 
     @property
@@ -540,7 +618,7 @@ class Reach(base.Task):
         t = self._t
         ep, theta = self._episode, self._theta[t]
         return self.evaluation.rewards(np.minimum(np.maximum(theta, ep.band_low[t]), ep.band_high[t]) - theta,
-                                       self._target_velocity[t] - self._theta_dot[t])
+                                       self._target_velocity[t] - self._theta_dot[t], self.directions)
 
     def get_termination(self, physics):
         return 1.0 if self._t >= self.steps else None
@@ -558,7 +636,9 @@ class Reach(base.Task):
         allowed = self.schedule.allowed_error()
         reference = self.precise if self.readings["progress_error"] == "precise" else self._target
         actual = mean_error(reference, self._theta)
-        hand_precise, hand_actual = physics.hand_at(self.precise), physics.hand_at(self._theta)
+        if self._hand_precise is None:  # the precise trajectory is the task's: its hand path once
+            self._hand_precise = physics.hand_at(self.precise)
+        hand_precise, hand_actual = self._hand_precise, physics.hand_at(self._theta)
         hand_error = np.linalg.norm(hand_precise - hand_actual, axis=-1)
         next_d = self.schedule.update(actual)
         self._metrics = {

@@ -1,0 +1,66 @@
+"""The ``arm26`` domain: point-to-point reaches of OpenSim's Arm26 (``models/arm26.xml``, six Thelen
+muscles on two joints), with phased targets and biological noise as :mod:`ptl_mj.suite.ptl_arm`'s.
+
+The tasks, their keywords, observation, action and reward are ``ptl_arm``'s (:class:`ptl_mj.suite.ptl_arm.Reach`)
+with N = 6 muscles (``TRIlong, TRIlat, TRImed, BIClong, BICshort, BRA``) and M = 2 joints
+(``r_shoulder_elev, r_elbow_flex``), read from the model. The goal is given in joint angles
+(``goal_joint_angles``); ``goal`` is the hand site's world position (x, y, z) in m, solved by
+:class:`ptl_mj.suite.kinematics.SiteKinematics`. Why these reaches make the arm use its
+biarticular muscles: ``docs/arm26_tasks.md``.
+"""
+
+from __future__ import annotations
+
+from dm_control.utils import containers
+
+from ptl_mj.physics import model
+from ptl_mj.suite import ptl_arm
+from ptl_mj.suite.evaluation import Evaluation
+from ptl_mj.suite.ptl_arm import (DURATION, EXECUTION_NOISE, PHASE_FACTOR, SENSOR_NOISE, ModelPhysics,
+                                  make_environment)
+
+SUITE = containers.TaggedTasks()
+MODEL = "arm26"
+
+# rad (r_shoulder_elev, r_elbow_flex). The rest posture: where the arm settles under gravity with every
+# muscle at rest (zero excitation), measured by simulating 40 s from (0, 0.4) (|θ̇| < 1e-5 rad/s).
+STABLE_START = (-0.0565, 0.3951)
+UNSTABLE_START = (1.0, 0.3)  # shoulder raised 57°, elbow nearly straight: gravity accelerates the arm down
+GOAL_JOINT_ANGLES = (0.6, 1.2)  # upper arm raised forward 34°, elbow flexed 69°: hand in front of the chest
+
+_E = Evaluation()
+
+
+def _load():
+    return model.load_physics(MODEL, cls=ModelPhysics)
+
+
+@SUITE.add("arm26")
+def reach_stable(duration=DURATION, goal=None, goal_joint_angles=GOAL_JOINT_ANGLES, phased=True, initial_d=None,
+                 phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE, execution_noise=EXECUTION_NOISE,
+                 p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa, staircase="ceil", progress_error="target",
+                 error_signal="target", sensor_count="centred", random=None, environment_kwargs=None):
+    """Reach from the rest posture :data:`STABLE_START` to :data:`GOAL_JOINT_ANGLES`; keyword arguments
+    as :func:`ptl_mj.suite.ptl_arm.reach_stable`'s, ``goal`` the hand's (x, y, z) in m (then set
+    ``goal_joint_angles=None``)."""
+    return _make(STABLE_START, locals())
+
+
+@SUITE.add("arm26")
+def reach_unstable(duration=DURATION, goal=None, goal_joint_angles=GOAL_JOINT_ANGLES, phased=True,
+                   initial_d=None, phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE,
+                   execution_noise=EXECUTION_NOISE, p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa,
+                   staircase="ceil", progress_error="target", error_signal="target", sensor_count="centred",
+                   random=None, environment_kwargs=None):
+    """Reach from :data:`UNSTABLE_START` at rest with muscles at minimum activation, where gravity
+    accelerates the arm; keyword arguments as :func:`reach_stable`'s."""
+    return _make(UNSTABLE_START, locals())
+
+
+def _make(start, kw):
+    if kw["goal"] is not None and kw["goal_joint_angles"] is GOAL_JOINT_ANGLES:
+        kw = {**kw, "goal_joint_angles": None}  # a hand goal replaces the default posture
+    return make_environment(_load, start, kw)
+
+
+assert ptl_arm.TIMESTEP == 0.001  # models/arm26.xml's timestep (checked when a task is built)

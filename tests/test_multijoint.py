@@ -1,0 +1,61 @@
+"""The evaluation for muscles crossing several joints (docs/evaluation_multijoint.md): the model's
+directions, exactly eq. 20-21 on the paper arm."""
+
+import numpy as np
+
+from ptl_mj.physics import load_physics
+from ptl_mj.suite.evaluation import (Evaluation, evaluate, evaluate_directed, muscle_directions,
+                                     paper_arm_directions)
+
+
+def test_the_paper_arms_directions_are_its_signs_on_its_own_joints():
+    physics = load_physics()
+    try:
+        w = muscle_directions(physics)
+    finally:
+        physics.free()
+    assert np.array_equal(w, paper_arm_directions())
+    assert np.array_equal(w, [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+
+
+def test_on_the_paper_arm_the_projection_is_eq_20_21_bit_for_bit():
+    rng = np.random.default_rng(0)
+    params = Evaluation().params
+    w = paper_arm_directions()
+    signs, joints = np.array([1.0, -1.0, 1.0, -1.0]), np.array([0, 0, 1, 1])
+    for _ in range(2000):
+        angle, velocity = rng.normal(0, 0.03, 2), rng.normal(0, 0.3, 2)
+        angle[rng.random(2) < 0.1] = 0.0
+        out, ref, old = np.empty((4, 2)), np.empty((4, 2)), np.empty((4, 2))
+        evaluate_directed(angle, velocity, w, params, out)
+        evaluate(angle, velocity, params, ref)
+        e = Evaluation()
+        for i in range(4):  # eq. 20-21 as written: one joint, one sign per muscle
+            err = angle[joints[i]] + e.kappa * velocity[joints[i]]
+            g = min(abs(err), e.e0)
+            high = e.p * np.exp(e.m * g * g) + e.k
+            old[i] = (high, e.p + e.k) if signs[i] * err > 0 else (e.p + e.k, high)
+        assert out.tobytes() == ref.tobytes() == old.tobytes()
+
+
+def test_arm26s_biarticular_muscles_have_directions_on_both_joints():
+    physics = load_physics("arm26")
+    try:
+        w = muscle_directions(physics)
+        names = physics.muscle_names()
+        spans = physics.muscle_spans()
+    finally:
+        physics.free()
+    np.testing.assert_allclose(np.linalg.norm(w, axis=1), 1.0)
+    assert ((w != 0) == spans).all()
+    for name in ("TRIlong", "BIClong", "BICshort"):
+        assert (w[names.index(name)] != 0).all(), name
+    assert w[names.index("BRA"), 1] == 1.0 and w[names.index("TRIlat"), 1] == -1.0
+
+
+def test_a_muscle_helping_one_joint_and_hurting_the_other_is_weighed_by_its_moment_arms():
+    w = np.array([[0.6, 0.8]])
+    out = np.empty((1, 2))
+    evaluate_directed(np.array([0.01, -0.01]), np.zeros(2), w, Evaluation(kappa=0.0).params, out)
+    e = Evaluation(kappa=0.0)
+    assert out[0, 1] == e.value(0.6 * 0.01 - 0.8 * 0.01) and out[0, 0] == e.minimum  # e_i < 0: decrease
