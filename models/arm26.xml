@@ -18,7 +18,9 @@
 
   Wrapping: MuJoCo wraps tendons around spheres and infinite cylinders only. OpenSim's two
   (finite) cylinders are cylinders here; its two ellipsoids are spheres, one of them out of the
-  path (choices and their cost in length: docs/arm26.md). OpenSim's quadrant (the side a wrap may take) becomes a side site on that side.
+  path (choices and their cost in length: docs/arm26.md). OpenSim's quadrant (the side a wrap
+  may take) becomes a side site on that side where that follows OpenSim's path (TRIlongglen);
+  elsewhere the tendon takes the shorter side, as OpenSim's does.
   Each wrap geom sits in the path segment where OpenSim wraps it.
 
   Muscles: one general actuator per tendon, dyntype/biastype "user", actdim 2
@@ -117,11 +119,11 @@
         <frame name="TRIlonghh" pos="-0.0078 -0.0041 -0.0014" euler="3.00162 -0.853466 2.57419">
           <geom name="TRIlonghh" class="wrap" type="sphere" size="0.02"/>
         </frame>
-        <!-- WrapEllipsoid BIClonghh (semi-axes 0.025 0.02 0.02), quadrant -y: a sphere of radius 0.02 (its short semi-axes)
-             (docs/arm26.md), side site on its -y -->
+        <!-- WrapEllipsoid BIClonghh (semi-axes 0.025 0.02 0.02), quadrant -y: a sphere of radius 0.02 (its
+             short semi-axes), no side site: the tendon takes the shorter side, as OpenSim's does
+             wherever it wraps (a side site on -y costs up to 5.8 mm with the arm far behind; docs/arm26.md) -->
         <frame name="BIClonghh" pos="0.0033 0.0073 0.0003" euler="-2.00434 -1.00164 0.975465">
           <geom name="BIClonghh" class="wrap" type="sphere" size="0.02"/>
-          <site name="BIClonghh-side" class="wrap" pos="0 -0.05 0"/>
         </frame>
         <!-- WrapCylinder TRI (radius 0.016, length 0.05), quadrant all: no side site (shorter side) -->
         <frame name="TRI" pos="0.0028 -0.2919 -0.0069" euler="-0.14015 -0.00628319 0.154985">
@@ -176,7 +178,7 @@
     <spatial name="BIClong">
       <site site="BIClong-P1"/>
       <site site="BIClong-P2"/>
-      <geom geom="BIClonghh" sidesite="BIClonghh-side"/>
+      <geom geom="BIClonghh"/>
       <site site="BIClong-P3"/>
       <site site="BIClong-P4"/>
       <site site="BIClong-P5"/>

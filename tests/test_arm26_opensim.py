@@ -58,8 +58,9 @@ SWITCH_MARGIN = 0.01  # rad excluded on either side of a switch
 SUBSTITUTES = (
     ("TRIlong", (-0.2880, 0.7260), "TRIlongglen: MuJoCo's cylinder is infinite, OpenSim's 3 cm long", 2.0e-3, 4e-3),
     ("TRIlong", (1.0800, 2.5232), "TRIlonghh: not in MuJoCo's path (OpenSim wraps it from 1.080 rad)", 11e-3, 25e-3),
-    ("BIClong", (-np.pi, -1.3658), "BIClonghh: sphere for the ellipsoid, arm far behind", 6.0e-3, 35e-3),
-    ("BIClong", (-1.3658, np.pi), "BIClonghh: sphere for the ellipsoid", 1.3e-3, 4e-3),
+    ("BIClong", (0.5460, 1.5904), "BIClonghh: MuJoCo's sphere touches where OpenSim's ellipsoid does not", 1.3e-3, 3e-3),
+    ("BIClong", (-np.pi, 0.5146), "BIClonghh: sphere for the ellipsoid, both touching", 0.5e-3, 4e-3),
+    ("BIClong", (1.5910, np.pi), "BIClonghh: sphere for the ellipsoid, both touching", 0.5e-3, 4e-3),
 )
 
 
@@ -100,8 +101,8 @@ def _geometry(physics, report, n1, n2):
     osim = _reference()(physics.muscle_names())
     (lo1, hi1), (lo2, hi2) = physics.joint_range()
     names = physics.muscle_names()
-    exact = {n: [0.0, 0.0] for n in names}  # worst |ΔL|, |Δr| where both wrap alike
-    substituted = {s[2]: [0.0, 0.0] for s in SUBSTITUTES}
+    exact = {n: [0.0, 0.0, 0] for n in names}  # worst |ΔL|, |Δr|, postures, where both wrap alike
+    substituted = {s[2]: [0.0, 0.0, 0] for s in SUBSTITUTES}
     checked = 0
     for q1 in np.linspace(lo1, hi1, n1):
         for q2 in np.linspace(lo2, hi2, n2):
@@ -114,17 +115,18 @@ def _geometry(physics, report, n1, n2):
                 checked += 1
                 sub = _substitute(n, q1)
                 worst = substituted[sub[0]] if sub else exact[n]
-                worst[0], worst[1] = max(worst[0], dl[i]), max(worst[1], dr[i])
+                worst[:] = max(worst[0], dl[i]), max(worst[1], dr[i]), worst[2] + 1
     report.append(f"geometry, {n1} x {n2} grid, {checked} muscle-postures away from OpenSim's switches:")
-    for n, (l, r) in exact.items():
-        report.append(f"  {n:<9} max |dL| {l * 1e3:.4f} mm, max |dr| {r * 1e3:.4f} mm (wrapping alike)")
-    for what, (l, r) in substituted.items():
-        report.append(f"  {what}: max |dL| {l * 1e3:.2f} mm, max |dr| {r * 1e3:.2f} mm")
-    for n, (l, r) in exact.items():
+    for n, (l, r, count) in exact.items():
+        if count:
+            report.append(f"  {n:<9} max |dL| {l * 1e3:.4f} mm, max |dr| {r * 1e3:.4f} mm ({count} postures, wrapping alike)")
+    for what, (l, r, count) in substituted.items():
+        report.append(f"  {what}: max |dL| {l * 1e3:.2f} mm, max |dr| {r * 1e3:.2f} mm ({count} postures)")
+    for n, (l, r, _) in exact.items():
         assert l <= LENGTH_BAR, f"{n}: length differs from OpenSim's by {l * 1e3:.3f} mm"
         assert r <= ARM_BAR, f"{n}: moment arm differs from OpenSim's slope by {r * 1e3:.3f} mm"
     for name, _, what, bl, br in SUBSTITUTES:
-        l, r = substituted[what]
+        l, r, _ = substituted[what]
         assert l <= bl and r <= br, f"{name}, {what}: |dL| {l * 1e3:.2f} mm, |dr| {r * 1e3:.2f} mm exceed the documented cost"
 
 
