@@ -274,6 +274,51 @@ class Environment(control.Environment):
                                "environment with ptl_mj.suite.load") from None
 
 
+def check_can_move(physics, directions) -> None:
+    """``ValueError`` naming a joint that no muscle moves, or moves one way only (its muscles'
+    directions, :func:`~ptl_mj.suite.evaluation.muscle_directions`, all of one sign)."""
+    for j, name in enumerate(physics.joint_names()):
+        w = directions[:, j]
+        if not (w != 0).any():
+            raise ValueError(f"joint {name!r}: no muscle crosses it, so nothing can move it")
+        for sign, verb in ((1, "increases"), (-1, "decreases")):
+            if not (sign * w > 0).any():
+                raise ValueError(f"joint {name!r}: no muscle {verb} its angle (every muscle crossing it pulls the "
+                                 "other way), so the arm cannot be moved both ways")
+
+
+def check_can_hold(physics, theta) -> None:
+    """``ValueError`` if the muscles cannot hold the arm at rest at ``theta`` (rad) against gravity:
+    for some joint, the torque gravity needs there exceeds what the muscles pulling that way give
+    at full activation in static equilibrium (each muscle alone; a necessary condition)."""
+    import mujoco
+
+    from ptl_mj.physics.muscle import equilibrium, params_from_model
+
+    m = physics.model.ptr
+    ids = physics.model_ids
+    scratch = mujoco.MjData(m)
+    for value, qadr in zip(theta, ids.qpos):
+        scratch.qpos[qadr] = value / len(qadr)
+    mujoco.mj_fwdPosition(m, scratch)
+    mujoco.mj_fwdVelocity(m, scratch)
+    need = np.array([(scratch.qfrc_bias[d] - scratch.qfrc_passive[d]).sum() / len(d) for d in ids.dof])
+    jac = np.zeros((m.ntendon, m.nv))
+    mujoco.mju_sparse2dense(jac, scratch.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+    r = np.stack([-jac[ids.tendons][:, d].sum(axis=1) / len(d) for d in ids.dof], axis=1)
+    r = np.where(physics.muscle_spans(), r, 0.0)
+    params = params_from_model(m)
+    force = np.array([equilibrium(params[k], 1.0, float(scratch.actuator_length[i]))[1]
+                      for k, i in enumerate(ids.muscles)])
+    for j, name in enumerate(physics.joint_names()):
+        pull = r[:, j] * force
+        best = pull[pull > 0].sum() if need[j] > 0 else -pull[pull < 0].sum()
+        if abs(need[j]) > best:
+            raise ValueError(f"the muscles cannot hold the arm at {np.round(theta, 4).tolist()} rad: joint {name!r} "
+                             f"needs {abs(need[j]):.3g} N·m against gravity and its muscles give at most "
+                             f"{best:.3g} N·m that way")
+
+
 def _joint_angles(physics, key, value) -> np.ndarray:
     """``value`` as the model's M joint angles (rad) within range, else a :class:`TaskArgumentError` on ``key``."""
     joints = len(physics.joint_names())
@@ -342,6 +387,8 @@ def make_environment(load, start, kw: dict, default_goal=None) -> Environment:
             raise ValueError(f"the model's timestep is {physics.timestep()} s; ptl_arm's tasks and configs "
                              f"count steps of TIMESTEP = {TIMESTEP} s")
         directions = muscle_directions(physics)
+        check_can_move(physics, directions)
+        _argument("goal_joint_angles" if goal_angles is not None else "goal", check_can_hold, physics, goal)
         task = Reach(start=start, goal=goal, timestep=TIMESTEP, evaluation=evaluation, directions=directions,
                      **kw)
         return Environment(physics, task, **env_kwargs)

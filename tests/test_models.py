@@ -1,0 +1,172 @@
+"""Any model through the whole package: OpenSim's Arm26 and a small arm of one's own
+(tests/data/one_joint_three_muscles.xml: one joint, three muscles) are loaded, given tasks, trained
+(the compiled episode step for step as ``env.step``) and rendered; bad models are refused by name."""
+
+import copy
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from ptl_mj import suite
+from ptl_mj.learn import config as configs
+from ptl_mj.learn import learner, train
+from ptl_mj.physics import load_physics
+from ptl_mj.rundir import load_trajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+OWN = ROOT / "tests" / "data" / "one_joint_three_muscles.xml"
+OWN_GOAL = [0.8]
+MODELS = {"arm26": {}, str(OWN): {"goal_joint_angles": OWN_GOAL}}
+
+
+def small(model, iterations=2, duration=0.1, method="ptl_noise", **task):
+    raw = {"method": method, "model": model, "iterations": iterations,
+           "task": {"name": "reach_stable", "duration": duration, "initial_d": 20, **task}}
+    if model == str(OWN):
+        raw["task"]["goal_joint_angles"] = OWN_GOAL
+    return configs.validate(raw, name="small")
+
+
+def test_the_own_model_loads_with_its_names_and_structure():
+    physics = load_physics(OWN)
+    try:
+        assert physics.muscle_names() == ("flexor", "long_flexor", "extensor")
+        assert physics.joint_names() == ("elbow",)
+        assert physics.muscle_spans().tolist() == [[True], [True], [True]]
+    finally:
+        physics.free()
+
+
+@pytest.mark.parametrize("domain", ["arm26", str(OWN)])
+@pytest.mark.parametrize("task", ["reach_stable", "reach_unstable"])
+def test_tasks_have_the_models_shapes(domain, task):
+    kwargs = dict(MODELS[domain], duration=0.02, random=0)
+    if domain == str(OWN) and task == "reach_unstable":
+        kwargs["start"] = [1.2]
+    env = suite.load(domain, task, task_kwargs=kwargs)
+    try:
+        n, m = len(env.physics.muscle_names()), len(env.physics.joint_names())
+        assert env.action_spec().shape == (n,) and env.reward_spec().shape == (n, 2)
+        ts = env.reset()
+        assert ts.observation["joint_angles"].shape == (m,) and ts.observation["tendon_force"].shape == (n,)
+        while not ts.last():
+            ts = env.step(np.full(n, 0.2))
+        assert np.isfinite(ts.reward).all()
+        metrics = env.task.episode_metrics()
+        assert np.isfinite(metrics["mean_hand_error_cm"])
+    finally:
+        env.physics.free()
+
+
+def test_arm26_tasks_take_ptl_arms_keywords():
+    import inspect
+
+    from ptl_mj.suite import arm26, ptl_arm
+
+    paper = set(inspect.signature(ptl_arm.reach_stable).parameters)
+    assert paper == set(inspect.signature(arm26.reach_stable).parameters)
+    assert paper == set(inspect.signature(arm26.reach_unstable).parameters)
+
+
+def test_an_arm26_hand_goal_is_solved_and_reached_in_joint_space():
+    env = suite.load("arm26", "reach_stable", task_kwargs={"duration": 0.02})
+    try:
+        hand = env.physics.hand_at(np.array([0.5, 1.0]))
+    finally:
+        env.physics.free()
+    env = suite.load("arm26", "reach_stable", task_kwargs={"duration": 0.02, "goal": hand.tolist()})
+    try:
+        np.testing.assert_allclose(env.physics.hand_at(env.task.goal), hand, atol=1e-6)
+    finally:
+        env.physics.free()
+
+
+@pytest.mark.parametrize("model", ["arm26", str(OWN)])
+def test_compiled_episode_is_step_for_step_env_step(model):
+    cfg = small(model)
+    fast, slow = learner.Learner(cfg), learner.Learner(cfg)
+    try:
+        _, fast_traj = fast.iteration(record=True)
+        env, update, scales = slow.env, slow.update, slow.scales
+        ts = env.reset()
+        state = lambda o: learner.state_vector(o["joint_angles"], o["joint_velocities"], o["target"],
+                                               o["target_velocity"], scales)
+        s = state(ts.observation)
+        u = update.excitation(update.q(s))
+        while not ts.last():
+            ts = env.step(u)
+            s1 = state(ts.observation)
+            update.step(s, s1, ts.reward)
+            u, s = update.excitation(update.q_next), s1
+        np.testing.assert_array_equal(slow.task.trajectories()["actual"], fast_traj["theta"])
+        for a, b in zip(fast.net.parameters(), slow.net.parameters()):
+            assert torch.equal(a, b)
+        n, m = len(slow.physics.muscle_names()), len(slow.physics.joint_names())
+        assert fast.net.config.outputs == 2 * n and fast.net.config.inputs == 4 * m
+    finally:
+        fast.close()
+        slow.close()
+
+
+@pytest.mark.parametrize("model", ["arm26", str(OWN)])
+def test_a_short_training_writes_a_run(tmp_path, model):
+    cfg = small(model, method="qnet_noise")
+    rows = train.train(cfg, tmp_path / "run", progress=False)
+    assert len(rows) == 2 and all(np.isfinite(r["mean_hand_error_cm"]) for r in rows)
+    traj = load_trajectory(tmp_path / "run" / "trajectory.npz")
+    n = 6 if model == "arm26" else 3
+    assert traj["excitation"].shape == (101, n) and traj["theta"].shape == (101, 2 if model == "arm26" else 1)
+    again = configs.loads((tmp_path / "run" / "config.toml").read_text())
+    assert again["model"] == model
+
+
+def test_a_config_names_a_model_that_is_not_one(tmp_path):
+    with pytest.raises(configs.ConfigError, match="model: 'nowhere.xml' is neither a bundled model"):
+        configs.validate({"model": "nowhere.xml"}, source="c.toml")
+    with pytest.raises(configs.ConfigError, match=r"unknown key task.'goal'"):
+        configs.validate({"model": "arm26", "task": {"goal": [0.1, 0.2, 0.3]}}, source="c.toml")
+
+
+# -- models the checks refuse, each naming the element
+
+def _variant(tmp_path, old, new, count=1):
+    text = OWN.read_text()
+    assert text.count(old) >= 1, old
+    path = tmp_path / "variant.xml"
+    path.write_text(text.replace(old, new, count))
+    return path
+
+
+def test_a_tendon_without_a_muscle_is_named(tmp_path):
+    path = _variant(tmp_path, "  </tendon>", '    <spatial name="loose">\n      <site site="flexor_origin"/>\n'
+                    '      <site site="flexor_insertion"/>\n    </spatial>\n  </tendon>')
+    with pytest.raises(ValueError, match="tendon 'loose' has no muscle"):
+        load_physics(path)
+
+
+def test_a_muscle_on_no_joint_is_named(tmp_path):
+    path = _variant(tmp_path, '<site site="flexor_insertion"/>', '<site site="long_flexor_origin"/>')
+    with pytest.raises(ValueError, match="muscle 'flexor' spans no joint"):
+        load_physics(path)
+
+
+def test_muscles_too_weak_to_hold_the_goal_are_named(tmp_path):
+    path = _variant(tmp_path, 'dynprm="300', 'dynprm="3')
+    path.write_text(path.read_text().replace('dynprm="200', 'dynprm="2'))
+    with pytest.raises(suite.ptl_arm.TaskArgumentError,
+                       match=r"goal_joint_angles: the muscles cannot hold the arm at \[0.8\] rad: joint 'elbow' needs"):
+        suite.load(str(path), "reach_stable", task_kwargs={"goal_joint_angles": OWN_GOAL})
+
+
+def test_a_joint_its_muscles_move_one_way_only_is_named(tmp_path):
+    text = OWN.read_text()
+    text = re.sub(r'    <general name="extensor".*?/>\n', "", text, flags=re.S)
+    text = re.sub(r'    <spatial name="extensor">.*?</spatial>\n', "", text, flags=re.S)
+    path = tmp_path / "no_extensor.xml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match="joint 'elbow': no muscle decreases its angle"):
+        suite.load(str(path), "reach_stable", task_kwargs={"goal_joint_angles": OWN_GOAL})
