@@ -3,7 +3,11 @@
 >>> import gymnasium, ptl_mj.gym
 >>> env = gymnasium.make("ptl_mj/ReachStable-v0", duration=2.0, phased=False)
 
-or, without importing first, ``gymnasium.make("ptl_mj.gym:ptl_mj/ReachStable-v0")`` (Gymnasium's
+``gymnasium.make_vec("ptl_mj/ReachStable-v0", num_envs=64, vectorization_mode="vector_entry_point")``
+gives the batched :class:`ptl_mj.gym.vec.ReachVectorEnv` (every arm stepped in one compiled call);
+``ptl_mj.gym.sb3.ReachSB3VecEnv`` is the same for Stable-Baselines3.
+
+Or, without importing first, ``gymnasium.make("ptl_mj.gym:ptl_mj/ReachStable-v0")`` (Gymnasium's
 ``module:id`` form imports the module). Every keyword goes to :class:`ReachEnv`, and what it does
 not take to the task. Needs the ``gym`` extra (``pip install 'ptl-mj[gym]'``).
 """
@@ -18,6 +22,7 @@ IDS = {"ptl_mj/ReachStable-v0": "reach_stable", "ptl_mj/ReachUnstable-v0": "reac
 
 for _id, _task in IDS.items():
     if _id not in registry:
-        register(id=_id, entry_point="ptl_mj.gym.env:ReachEnv", kwargs={"task": _task})
+        register(id=_id, entry_point="ptl_mj.gym.env:ReachEnv", vector_entry_point="ptl_mj.gym.vec:ReachVectorEnv",
+                 kwargs={"task": _task})
 
 __all__ = ["IDS", "OBSERVATION_SIZE", "OBSERVATION_SLICES", "REWARDS", "ReachEnv"]

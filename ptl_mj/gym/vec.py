@@ -1,0 +1,775 @@
+"""Batched ``ptl_arm`` reaches: N arms stepped in one compiled call (a Gymnasium ``VectorEnv``).
+
+>>> import gymnasium, ptl_mj.gym
+>>> envs = gymnasium.make_vec("ptl_mj/ReachStable-v0", num_envs=64, vectorization_mode="vector_entry_point")
+>>> obs, info = envs.reset(seed=0)          # sub-env i seeded with 0 + i
+>>> obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
+
+Each sub-env is a :class:`~ptl_mj.gym.env.ReachEnv` (its own task, phase schedule, ``MjModel`` and
+``MjData``); :meth:`ReachVectorEnv.step` steps every arm with one call of a Numba kernel that runs
+without the GIL, the arms split into ``num_threads`` contiguous blocks, one per thread. Per arm
+the kernel does exactly what ``ReachEnv.step`` does through the task: clip, execution noise from
+the current tendon forces (eq. 30), MuJoCo's ``mj_step2`` + ``mj_step1`` called by address in the
+``libmujoco`` the bindings load (so the Thelen callbacks of :mod:`ptl_mj.physics.actuation` run),
+the true state recorded into the task's episode arrays, the evaluation (eq. 20-21) with
+:func:`ptl_mj.suite.evaluation.evaluate`, the tendon forces with
+:func:`ptl_mj.physics.actuation.tendon_forces_at`, sensor noise (eq. 28-29) from the task's draws,
+and the reward. Python runs only once per arm per episode: resets (``ReachEnv.reset``) and the
+episode's end (``Reach.record_external_steps``: metrics and the phase update, eq. 16-17). So
+sub-env i is bit for bit ``ReachEnv`` reset with seed s + i (tested, phased targets and both
+noises on, across autoresets); rewards, observation layout, truncation and ``info`` are its,
+batched as Gymnasium does (dicts of arrays with ``_key`` masks).
+
+Autoreset: ``metadata["autoreset_mode"]`` is ``NEXT_STEP`` by default (Gymnasium's): the step after
+an episode ends resets that sub-env and ignores its action (reward 0). ``autoreset_mode=
+"same_step"`` or ``"disabled"`` select Gymnasium's other two modes.
+
+Faults: a sub-env whose muscle state turns invalid (``MuscleStateError`` in the single env), whose
+joint angles turn non-finite, or where MuJoCo raises a warning ends that step with
+``terminated=True``, reward 0, the previous observation kept and ``info["fault"]`` (``"muscle_state"``,
+``"not_finite"`` or ``"mujoco_warning"``) with ``info["fault_message"]``; the other arms go on, and the
+faulted one starts a fresh episode at its autoreset (its phase d unchanged, as after a ``reset()``
+in the middle of an episode).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import gymnasium
+import numba
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from llvmlite import ir
+from numba import carray, types
+from numba.core.extending import intrinsic
+
+from ptl_mj.gym.env import OBSERVATION_SLICES, REWARDS, ReachEnv
+from ptl_mj.learn.episode import (MUJOCO_WARNING, MUSCLE_ERROR, NOT_FINITE, OK, _call, mj_step_addresses,
+                                  timers_off)
+from ptl_mj.physics import actuation
+from ptl_mj.physics.actuation import tendon_forces_at
+from ptl_mj.physics.arm import SIMULATION_LOCK
+from ptl_mj.physics.muscle import DYNPRM_FIELDS
+from ptl_mj.suite.evaluation import evaluate
+
+FAULTS = {MUSCLE_ERROR: "muscle_state", NOT_FINITE: "not_finite", MUJOCO_WARNING: "mujoco_warning"}
+_OBS_KEYS = ("joint_angles", "joint_velocities", "target", "target_velocity", "error", "activation",
+             "excitation", "tendon_force")
+_A_MIN = DYNPRM_FIELDS.index("minimum_activation")
+# columns of the per-arm address table
+(_MODEL, _DATA, _QPOS, _QVEL, _CTRL, _ACT, _LENGTH, _USERDATA, _WARNING, _TARGET, _TARGET_VELOCITY, _THETA,
+ _THETA_DOT, _BAND_LOW, _BAND_HIGH, _SENSOR, _EXECUTION, _ACTIONS) = range(18)
+_ADDRESSES = 18
+# entries of the integer configuration
+(_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2) = range(12)
+
+
+# -- compiled helpers
+@intrinsic
+def _f64(typingctx, address):
+    """An integer address as a ``double*``."""
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.PointerType(ir.DoubleType()))
+
+    return types.CPointer(types.float64)(types.int64), codegen
+
+
+@intrinsic
+def _i32(typingctx, address):
+    """An integer address as an ``int*``."""
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.PointerType(ir.IntType(32)))
+
+    return types.CPointer(types.int32)(types.int64), codegen
+
+
+@numba.njit(cache=True, nogil=True)
+def _two_product(x, y):
+    """(x·y rounded, its exact error) by Veltkamp-Dekker splitting (no overflow here: |x|, |y| < 1)."""
+    p = x * y
+    c = 134217729.0 * x
+    xh = c - (c - x)
+    xl = x - xh
+    c = 134217729.0 * y
+    yh = c - (c - y)
+    yl = y - yh
+    return p, ((xh * yh - p) + xh * yl + xl * yh) + xl * yl
+
+
+@numba.njit(cache=True, nogil=True)
+def vector_norm(x):
+    """‖x‖₂ exactly as CPython's ``math.hypot(*x)`` computes it (its ``vector_norm``: scaling by a
+    power of two, error-free squares, compensated sum, one Newton correction of the square root),
+    so the compiled rewards equal ``ReachEnv``'s bit for bit; libm's ``hypot`` differs in the last
+    bit for about 1 input in 200."""
+    n = x.shape[0]
+    top = 0.0
+    for i in range(n):
+        a = abs(x[i])
+        if math.isnan(a):
+            for j in range(n):
+                if math.isinf(x[j]):
+                    return math.inf
+            return math.nan
+        top = max(top, a)
+    if math.isinf(top):
+        return math.inf
+    if top == 0.0 or n <= 1:
+        return top
+    exponent = math.frexp(top)[1]
+    if exponent < -1023:  # subnormal: scale up first, as CPython does
+        y = np.empty(n)
+        for i in range(n):
+            y[i] = x[i] / 2.2250738585072014e-308
+        return 2.2250738585072014e-308 * vector_norm(y)
+    scale = math.ldexp(1.0, -exponent)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for i in range(n):
+        v = x[i] * scale
+        hi, lo = _two_product(v, v)
+        s = csum + hi
+        frac2 += (csum - s) + hi
+        csum = s
+        frac1 += lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _two_product(-h, h)
+    s = csum + hi
+    frac2 += (csum - s) + hi
+    csum = s
+    frac1 += lo
+    v = csum - 1.0 + (frac1 + frac2)
+    h += v / (2.0 * h)
+    return h / scale
+
+
+@numba.njit(cache=True, nogil=True)
+def pairwise_sum(x):
+    """Σx in NumPy's order (``np.sum`` of a contiguous float64 array: pairwise, 8 accumulators),
+    so the ``"evaluation"`` reward equals ``-ReachEnv``'s ``reward.sum()`` bit for bit."""
+    n = x.shape[0]
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += x[i]
+        return 0.0 + res
+    if n <= 128:
+        r = np.empty(8)
+        for j in range(8):
+            r[j] = x[j]
+        i = 8
+        while i < n - n % 8:
+            for j in range(8):
+                r[j] += x[i + j]
+            i += 8
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        while i < n:
+            res += x[i]
+            i += 1
+        return 0.0 + res
+    half = n // 2
+    half -= half % 8
+    return pairwise_sum(x[:half]) + pairwise_sum(x[half:])
+
+
+@numba.njit(cache=True, nogil=True)
+def hand_distance(l1, l2, a1, a2, b1, b2):
+    """‖h(a) − h(b)‖ in m for postures a, b (rad): ``ReachEnv._hand_distance``, compiled."""
+    dx = l1 * (math.sin(a1) - math.sin(b1)) + l2 * (math.sin(a1 + a2) - math.sin(b1 + b2))
+    dz = l1 * (math.cos(b1) - math.cos(a1)) + l2 * (math.cos(b1 + b2) - math.cos(a1 + a2))
+    d = np.empty(2)
+    d[0], d[1] = dx, dz
+    return vector_norm(d)
+
+
+@numba.njit(cache=True, nogil=True)
+def _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr, offsets,
+              actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status):
+    """One ``ReachEnv.step`` of arm i, from its address row ``table[i]``; see the module doc."""
+    steps, nq, nv, nu, na = conf[_STEPS], conf[_NQ], conf[_NV], conf[_NU], conf[_NA]
+    nj, nm = qgroups.shape[0], muscles.shape[0]
+    row = table[i]
+    qpos, qvel = carray(_f64(row[_QPOS]), (nq,)), carray(_f64(row[_QVEL]), (nv,))
+    ctrl, act = carray(_f64(row[_CTRL]), (nu,)), carray(_f64(row[_ACT]), (na,))
+    length, userdata = carray(_f64(row[_LENGTH]), (nu,)), carray(_f64(row[_USERDATA]), (conf[_NUD],))
+    wstride = conf[_WSTRIDE]
+    warnings = carray(_i32(row[_WARNING]), (conf[_NWARN] * wstride,))
+    target = carray(_f64(row[_TARGET]), (steps + 1, nj))
+    target_velocity = carray(_f64(row[_TARGET_VELOCITY]), (steps + 1, nj))
+    theta, theta_dot = carray(_f64(row[_THETA]), (steps + 1, nj)), carray(_f64(row[_THETA_DOT]), (steps + 1, nj))
+    band_low, band_high = carray(_f64(row[_BAND_LOW]), (steps + 1, nj)), carray(_f64(row[_BAND_HIGH]), (steps + 1, nj))
+    noisy_sensor, noisy_execution = row[_SENSOR] != 0, row[_EXECUTION] != 0
+    recorded = carray(_f64(row[_ACTIONS]), (steps, nm))
+    v, l1, l2 = fparams[5], fparams[6], fparams[7]
+    t = t_now[i]
+    f = force[i]
+    o = obs[i]
+    warned = 0
+    for w in range(conf[_NWARN]):
+        warned += warnings[w * wstride]
+    # before_step (ReachEnv.step, Reach.before_step): map, record, clip, execution noise (eq. 30)
+    u = np.empty(nm)
+    for k in range(nm):
+        a = np.float64(actions[i, k])
+        if conf[_SYMMETRIC]:
+            a = (a + 1.0) * 0.5
+        recorded[t, k] = a
+        x = min(max(a, 0.0), 1.0)
+        if noisy_execution:
+            z = carray(_f64(row[_EXECUTION]), (steps, nm))[t, k]
+            x = min(max(x + v * f[muscles[k]] * z, 0.0), 1.0)
+        u[k] = x
+        ctrl[muscles[k]] = x
+    _call(conf[_STEP2], row[_MODEL], row[_DATA])
+    _call(conf[_STEP1], row[_MODEL], row[_DATA])
+    t += 1
+    t_now[i] = t
+    if userdata[0] != 0.0:
+        status[i] = MUSCLE_ERROR
+        return
+    now = 0
+    for w in range(conf[_NWARN]):
+        now += warnings[w * wstride]
+    if now != warned:
+        status[i] = MUJOCO_WARNING
+        return
+    # after_step: the true state (Physics.joint_angles / joint_velocities: sums of the joints' halves)
+    for j in range(nj):
+        q, dq = qpos[qgroups[j, 0]], qvel[dgroups[j, 0]]
+        for g in range(1, qgroups.shape[1]):
+            if qgroups[j, g] >= 0:
+                q += qpos[qgroups[j, g]]
+                dq += qvel[dgroups[j, g]]
+        theta[t, j], theta_dot[t, j] = q, dq
+        if not math.isfinite(q):
+            status[i] = NOT_FINITE
+            return
+    # get_reward: eq. 20-21 on the true error to the band [band_low, band_high] (= θ_T by default)
+    angle_err, velocity_err = np.empty(nj), np.empty(nj)
+    for j in range(nj):
+        angle_err[j] = min(max(theta[t, j], band_low[t, j]), band_high[t, j]) - theta[t, j]
+        velocity_err[j] = target_velocity[t, j] - theta_dot[t, j]
+    e = evaluation[i]
+    evaluate(angle_err, velocity_err, fparams[:5], e)
+    # get_observation (sensor noise, eq. 28-29), in ReachEnv's flat layout
+    for j in range(nj):
+        a = theta[t, j]
+        w = theta_dot[t, j]
+        if noisy_sensor:
+            sensor = carray(_f64(row[_SENSOR]), (steps + 1, 2 * nj))
+            a += sensor[t, j]
+            w += sensor[t, nj + j]
+        o[offsets[0] + j] = a
+        o[offsets[1] + j] = w
+        o[offsets[2] + j] = target[t, j]
+        o[offsets[3] + j] = target_velocity[t, j]
+        o[offsets[4] + j] = target[t, j] - a
+    tendon_forces_at(dyntype, dynprm, biasprm, actadr, act, length, f)
+    for k in range(nm):
+        m = muscles[k]
+        o[offsets[5] + k] = min(max(act[actadr[m]], dynprm[m, _A_MIN]), 1.0)
+        o[offsets[6] + k] = u[k]
+        o[offsets[7] + k] = f[m]
+    # ReachEnv's reward and errors
+    diff = np.empty(nj)
+    for j in range(nj):
+        diff[j] = target[t, j] - theta[t, j]
+    tracking[i] = vector_norm(diff)
+    hand[i] = hand_distance(l1, l2, target[t, 0], target[t, 1], theta[t, 0], theta[t, 1])
+    code = conf[_REWARD]
+    if code == 0:
+        reward[i] = -tracking[i]
+    elif code == 1:
+        reward[i] = -hand[i]
+    else:
+        reward[i] = -pairwise_sum(e.reshape(e.size))
+    truncated[i] = t == steps
+
+
+@numba.njit(cache=True, nogil=True)
+def _step_block(lo, hi, active, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr,
+                offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status):
+    ended = 0
+    for i in range(lo, hi):
+        if active[i]:
+            _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr,
+                      offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status)
+            ended += truncated[i] or status[i] != OK
+    return ended
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _step_blocks(bounds, active, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr,
+                 offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status):
+    """Block b = arms bounds[b]..bounds[b+1]−1, one block per thread."""
+    ended = 0
+    for b in numba.prange(bounds.shape[0] - 1):
+        ended += _step_block(bounds[b], bounds[b + 1], active, conf, table, fparams, qgroups, dgroups, muscles, dyntype,
+                    dynprm, biasprm, actadr, offsets, actions, t_now, force, obs, reward, truncated, tracking,
+                    hand, evaluation, status)
+    return ended
+
+
+def _share_model(env: ReachEnv, owner) -> None:
+    """Give ``env`` a fresh ``MjData`` on ``owner``'s ``MjModel`` (the same compiled file): the
+    batch's working set then holds one model, not one per arm (with 256 arms, a model per arm
+    costs about as much again as the step itself in cache misses). Nothing of the model changes
+    while stepping, and ``ReachEnv.reset`` sets every state the episode depends on."""
+    physics = owner.copy(share_model=True)
+    env.physics.free()
+    env._env._physics = env.physics = physics
+
+
+def available_cores() -> int:
+    """Cores this process may run on (``os.sched_getaffinity``; ``os.cpu_count()`` without it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _positive_int(name, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def _check_threads(num_threads, num_envs) -> int:
+    limit = numba.config.NUMBA_NUM_THREADS
+    if num_threads is None:
+        return max(1, min(available_cores(), num_envs, limit))
+    num_threads = _positive_int("num_threads", num_threads)
+    if num_threads > num_envs:
+        raise ValueError(f"num_threads={num_threads} is more than num_envs={num_envs}: each thread steps "
+                         f"a block of at least one arm; use num_threads <= {num_envs}")
+    if num_threads > limit:
+        raise ValueError(f"num_threads={num_threads} is more than Numba's thread pool of {limit} "
+                         f"(NUMBA_NUM_THREADS, by default the cores); oversubscribing the cores only slows the arms")
+    return num_threads
+
+
+def _autoreset_mode(value) -> AutoresetMode:
+    """An ``AutoresetMode``, its value (``"NextStep"``) or its name in any case (``"next_step"``)."""
+    if isinstance(value, AutoresetMode):
+        return value
+    for mode in AutoresetMode:
+        if isinstance(value, str) and value in (mode.value, mode.name, mode.name.lower()):
+            return mode
+    raise ValueError(f"autoreset_mode must be one of {', '.join(repr(m.name.lower()) for m in AutoresetMode)} "
+                     f"(or an AutoresetMode), got {value!r}")
+
+
+class ReachVectorEnv(VectorEnv):
+    """``num_envs`` ``ReachEnv`` arms stepped together in compiled code; see the module doc.
+
+    ``gymnasium.make_vec("ptl_mj/ReachStable-v0", num_envs=N, vectorization_mode="vector_entry_point",
+    num_threads=None, autoreset_mode="next_step", **kwargs)``: every keyword of ``ReachEnv`` (reward,
+    symmetric_actions, render_mode, …, and every task keyword) applies to each sub-env; ``random=s``
+    (an int) gives sub-env i ``random=s + i``. ``num_threads`` (default: the cores available, at most
+    ``num_envs``) threads step contiguous blocks of arms. ``envs`` lists the sub-envs (read their
+    ``d``, ``task``; call ``set_phase``), kept in step with the batch when read through
+    :meth:`call`, :meth:`get_attr` and :meth:`set_attr`.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int, task: str = "reach_stable", *, num_threads: int | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_mode: str | None = None,
+                 **kwargs: Any):
+        self.num_envs = _positive_int("num_envs", num_envs)
+        self.num_threads = _check_threads(num_threads, self.num_envs)
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
+        self.metadata = dict(self.metadata, autoreset_mode=self.autoreset_mode)
+        self.render_mode = render_mode
+        random = kwargs.pop("random", None)
+        if random is not None and not (isinstance(random, (int, np.integer)) and not isinstance(random, bool)):
+            if self.num_envs > 1:
+                raise ValueError(f"random must be an int seed (sub-env i gets seed + i) or None for "
+                                 f"num_envs > 1, got {random!r}")
+        self.envs: list[ReachEnv] = []
+        try:
+            for i in range(self.num_envs):
+                seed = random + i if isinstance(random, (int, np.integer)) and not isinstance(random, bool) else random
+                self.envs.append(ReachEnv(task, render_mode=render_mode, random=seed, **kwargs))
+        except BaseException:
+            for env in self.envs:
+                env.close()
+            raise
+        first = self.envs[0]
+        for env in self.envs[1:]:
+            _share_model(env, first.physics)
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._setup(first)
+        self.closed = False
+
+    # -- construction
+    def _setup(self, first: ReachEnv) -> None:
+        physics = first.physics
+        m, d = physics.model.ptr, physics.data.ptr
+        ids = physics.ids
+        self._steps = first.task.steps
+        nm = len(ids.muscles)
+        if self.single_action_space.shape != (nm,):
+            raise RuntimeError(f"the sub-env's action space {self.single_action_space.shape} is not one "
+                               f"excitation per muscle ({nm})")
+        # θ_j as Physics.joint_angles sums them: the shoulder alone, the elbow's two halves
+        qadr, dadr = ids.qpos.astype(np.int64), ids.dof.astype(np.int64)
+        self._qgroups = np.array([[qadr[0], -1], [qadr[1], qadr[2]]], dtype=np.int64)
+        self._dgroups = np.array([[dadr[0], -1], [dadr[1], dadr[2]]], dtype=np.int64)
+        nj = self._qgroups.shape[0]
+        if first.task.start.shape != (nj,):
+            raise RuntimeError("the arm's joint angles do not match the task's")
+        step1, step2 = mj_step_addresses()
+        warnings = d.warning.number
+        self._conf = np.zeros(12, dtype=np.int64)
+        self._conf[[_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2]] = (
+            self._steps, m.nq, m.nv, m.nu, m.na, m.nuserdata, warnings.shape[0],
+            warnings.strides[0] // warnings.itemsize, first.symmetric_actions, REWARDS.index(first.reward_name),
+            step1, step2)
+        e = first.task.evaluation
+        v = first.task.execution_noise.v if first.task.execution_noise else 0.0
+        self._fparams = np.array([e.p, e.m, e.k, e.e0, e.kappa, v, *first._links], dtype=np.float64)
+        self._muscles = ids.muscles.astype(np.int64)
+        self._model_arrays = (m.actuator_dyntype, m.actuator_dynprm, m.actuator_biasprm, m.actuator_actadr)
+        for env in self.envs[1:]:  # one file, one task: the arrays the kernel shares must agree
+            other = env.physics.model.ptr
+            if not all(np.array_equal(a, b) for a, b in zip(
+                    self._model_arrays, (other.actuator_dyntype, other.actuator_dynprm, other.actuator_biasprm,
+                                         other.actuator_actadr))):
+                raise RuntimeError("sub-envs compiled different muscle models")
+        self._offsets = np.array([OBSERVATION_SLICES[k].start for k in _OBS_KEYS], dtype=np.int64)
+        n, nobs = self.num_envs, self.single_observation_space.shape[0]
+        self._table = np.zeros((n, _ADDRESSES), dtype=np.int64)
+        self._refs: list[tuple] = [()] * n  # the arrays whose addresses the table holds, kept alive
+        self._t = np.zeros(n, dtype=np.int64)
+        self._force = np.zeros((n, m.nu))
+        self._obs = np.zeros((n, nobs))
+        self._reward = np.zeros(n)
+        self._truncated = np.zeros(n, dtype=bool)
+        self._tracking, self._hand = np.zeros(n), np.zeros(n)
+        self._evaluation = np.zeros((n, nm, 2))
+        self._status = np.zeros(n, dtype=np.int64)
+        self._d = np.array([env.d for env in self.envs], dtype=np.int64)
+        self._everyone = np.ones(n, dtype=bool)  # (never written)
+        self.last_final_infos: dict[int, dict] = {}  # SAME_STEP: sub-env → its info at its last step
+        self._all_started = self._any_done = False
+        self._started = np.zeros(n, dtype=bool)  # reset at least once
+        self._done = np.zeros(n, dtype=bool)  # episode over: needs a reset before the next step
+        self._bounds = np.array([b * n // self.num_threads for b in range(self.num_threads + 1)], dtype=np.int64)
+        self._synced = True
+
+    def _bind(self, i: int) -> None:
+        """Point row i of the address table at sub-env i's current episode (after its reset)."""
+        env = self.envs[i]
+        m, d = env.physics.model.ptr, env.physics.data.ptr
+        ep = env.task.episode
+        arrays = (d.qpos, d.qvel, d.ctrl, d.act, d.actuator_length, d.userdata, ep.target, ep.target_velocity,
+                  ep.theta, ep.theta_dot, ep.band_low, ep.band_high, env._actions)
+        for a in arrays[6:]:
+            if a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise RuntimeError("an episode array is not contiguous float64")
+        row = self._table[i]
+        row[_MODEL], row[_DATA] = m._address, d._address
+        (row[_QPOS], row[_QVEL], row[_CTRL], row[_ACT], row[_LENGTH], row[_USERDATA], row[_TARGET],
+         row[_TARGET_VELOCITY], row[_THETA], row[_THETA_DOT], row[_BAND_LOW], row[_BAND_HIGH],
+         row[_ACTIONS]) = (a.ctypes.data for a in arrays)
+        row[_WARNING] = d.warning.number.ctypes.data
+        noise = []
+        for col, a in ((_SENSOR, ep.sensor), (_EXECUTION, ep.execution)):
+            if a is None:
+                row[col] = 0
+            else:
+                a = np.ascontiguousarray(a, dtype=np.float64)
+                noise.append(a)
+                row[col] = a.ctypes.data
+        self._refs[i] = (env.physics, ep, env._actions, *noise)
+        self._force[i] = 0.0
+        tendon_forces_at(*self._model_arrays, d.act, d.actuator_length, self._force[i])
+        self._t[i] = env.task.step_count
+        self._d[i] = env.d
+
+    # -- Gymnasium API
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        """Reset every sub-env (sub-env i with ``seed + i``, or ``seed[i]`` from a list), or only
+        those of ``options["reset_mask"]``; returns the observations and the infos (``d``)."""
+        self._require_open()
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed: a list of seeds needs one per sub-env ({self.num_envs}), got {len(seeds)}")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(self.num_envs, dtype=bool)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) with "
+                                 f"at least one True, got {mask!r}")
+        infos: dict[str, Any] = {}
+        for i in np.flatnonzero(mask):
+            infos = self._reset_one(int(i), infos, seed=seeds[i], options=options or None)
+        return self._obs.copy(), infos
+
+    def step(self, actions):
+        """Step every arm (one compiled call); ``actions`` of shape (num_envs, muscles)."""
+        self._require_open()
+        if not self._all_started:
+            if not self._started.all():
+                raise RuntimeError(f"sub-env {np.flatnonzero(~self._started)[0]} has not been reset: call reset() "
+                                   f"before step()")
+            self._all_started = True
+        autoreset = None
+        if self._any_done:
+            if self.autoreset_mode == AutoresetMode.DISABLED:
+                raise RuntimeError(f"sub-env {np.flatnonzero(self._done)[0]}'s episode has ended: with autoreset_mode="
+                                   f"'disabled' reset it (options={{'reset_mask': ...}}) before step()")
+            if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+                autoreset = self._done.copy()
+        active = self._everyone if autoreset is None else ~autoreset
+        u = self._check_actions(actions, active)
+        infos: dict[str, Any] = {}
+        if autoreset is not None:
+            for i in np.flatnonzero(autoreset):
+                infos = self._reset_one(int(i), infos)
+            self._reward[autoreset] = 0.0
+            self._truncated[autoreset] = False
+        ended = self._run(active, u)
+        self._synced = False
+        if not ended and autoreset is None:  # the common step: no episode begins or ends
+            self._any_done = False
+            infos = {"tracking_error": self._tracking.copy(), "hand_error": self._hand.copy(),
+                     "evaluation": self._evaluation.copy(), "d": self._d.copy()}
+            for key in ("tracking_error", "hand_error", "evaluation", "d"):
+                infos["_" + key] = self._everyone.copy()
+            return (self._obs.copy(), self._reward.copy(), np.zeros(self.num_envs, dtype=bool),
+                    self._truncated.copy(), infos)
+        return self._step_ends(active, infos)
+
+    def _step_ends(self, active, infos):
+        """The rest of a step in which episodes end or begin (in Python, once per arm per episode)."""
+        faulted = self._status != OK
+        terminated = faulted.copy()
+        self._truncated &= ~faulted
+        self._reward[faulted] = 0.0
+        finished = terminated | self._truncated
+        self._done[:] = finished
+        self._any_done = bool(finished.any())
+        stepped = active & ~faulted
+        extra = {int(i): self._finish(int(i)) for i in np.flatnonzero(finished)}
+        self._status[faulted] = OK
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and self._any_done:
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            final_infos: dict[str, Any] = {}
+            self.last_final_infos = {}
+            for i, more in extra.items():
+                final_obs[i] = self._obs[i].copy()
+                self.last_final_infos[i] = self._env_info(i, more)
+                final_infos = self._add_info(final_infos, self.last_final_infos[i], i)
+            for i in extra:
+                infos = self._reset_one(i, infos)
+            self._any_done = False
+            stepped &= ~finished
+            infos["final_obs"], infos["_final_obs"] = final_obs, finished.copy()
+            infos["final_info"], infos["_final_info"] = final_infos, finished.copy()
+        if stepped.any():
+            for key, value in (("tracking_error", self._tracking), ("hand_error", self._hand),
+                               ("evaluation", self._evaluation)):
+                array = value.copy()
+                array[~stepped] = 0.0
+                infos[key], infos["_" + key] = array, stepped.copy()
+        infos["d"], infos["_d"] = self._d.copy(), self._everyone.copy()  # every sub-env has a phase
+        if self.autoreset_mode != AutoresetMode.SAME_STEP:
+            for i, more in extra.items():
+                infos = self._add_info(infos, more, i)
+        return self._obs.copy(), self._reward.copy(), terminated, self._truncated.copy(), infos
+
+    def render(self):
+        """Each sub-env's picture (a tuple of H × W × 3 uint8), with ``render_mode="rgb_array"``."""
+        self._require_open()
+        self._sync_to_envs()
+        return tuple(env.render() for env in self.envs)
+
+    def close_extras(self, **kwargs) -> None:
+        for env in getattr(self, "envs", ()):
+            env.close()
+
+    # -- the sub-envs
+    def call(self, name: str, *args, **kwargs) -> tuple:
+        """``getattr(sub_env, name)(*args, **kwargs)`` for every sub-env (a tuple of the results;
+        for an attribute that is not callable, its value), e.g. ``call("set_phase", 100)``."""
+        return tuple(self.call_at(range(self.num_envs), name, *args, **kwargs))
+
+    def get_attr(self, name: str) -> tuple:
+        """Sub-env attribute ``name`` of every sub-env, as a tuple."""
+        return tuple(self.get_attr_at(range(self.num_envs), name))
+
+    def set_attr(self, name: str, values) -> None:
+        """Set attribute ``name`` of every sub-env: ``values`` a list with one per sub-env, or one value for all."""
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(f"values: needs one per sub-env ({self.num_envs}), got {len(values)}")
+        self.set_attr_at(range(self.num_envs), name, values)
+
+    def call_at(self, indices, name: str, *args, **kwargs) -> list:
+        """:meth:`call` on the sub-envs ``indices`` only."""
+        envs = self._targets(indices)
+        self._sync_to_envs()
+        try:
+            results = []
+            for env in envs:
+                value = getattr(env, name)
+                results.append(value(*args, **kwargs) if callable(value) else value)
+            return results
+        finally:
+            self._sync_from_envs()
+
+    def get_attr_at(self, indices, name: str) -> list:
+        """:meth:`get_attr` of the sub-envs ``indices`` only."""
+        envs = self._targets(indices)
+        self._sync_to_envs()
+        return [getattr(env, name) for env in envs]
+
+    def set_attr_at(self, indices, name: str, values) -> None:
+        """:meth:`set_attr` on the sub-envs ``indices`` only, one value each."""
+        envs = self._targets(indices)
+        self._sync_to_envs()
+        try:
+            for env, value in zip(envs, values, strict=True):
+                setattr(env, name, value)
+        finally:
+            self._sync_from_envs()
+
+    def _targets(self, indices) -> list[ReachEnv]:
+        self._require_open()
+        out = []
+        for i in indices:
+            if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < self.num_envs:
+                raise IndexError(f"sub-env index {i!r} out of range(0, {self.num_envs})")
+            out.append(self.envs[int(i)])
+        return out
+
+    @property
+    def d(self) -> np.ndarray:
+        """Each sub-env's phase d (its curriculum, eq. 16-17)."""
+        return self._d.copy()
+
+    # -- internals
+    def _require_open(self) -> None:
+        if self.closed:
+            raise RuntimeError("this vector env is closed")
+
+    def _check_actions(self, actions, active) -> np.ndarray:
+        a = np.asarray(actions)
+        shape = (self.num_envs, *self.single_action_space.shape)
+        if a.dtype.kind not in "biuf":
+            raise ValueError(f"actions must be real excitations, got {a.dtype} values")
+        if a.shape != shape:
+            raise ValueError(f"actions must have shape {shape} (one row of {shape[1]} excitations per arm), "
+                             f"got {a.shape}")
+        if a.dtype != np.float32:  # float32 (Box's dtype) is widened exactly in the kernel
+            a = a.astype(np.float64)
+        a = np.ascontiguousarray(a)
+        bad = np.isnan(a).any(axis=1) & active
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            more = f" (and {int(bad.sum()) - 1} other rows)" if bad.sum() > 1 else ""
+            raise ValueError(f"actions row {row} (sub-env {row}) contains NaN{more}: {a[row].tolist()}")
+        return a
+
+    def _run(self, active, u) -> int:
+        """Step the active arms; returns how many episodes ended (truncated or faulted)."""
+        args = (active, self._conf, self._table, self._fparams, self._qgroups, self._dgroups, self._muscles,
+                *self._model_arrays, self._offsets, u, self._t, self._force, self._obs, self._reward,
+                self._truncated, self._tracking, self._hand, self._evaluation, self._status)
+        with SIMULATION_LOCK.shared(), timers_off():
+            if self.num_threads == 1:
+                return _step_block(0, self.num_envs, *args)
+            numba.set_num_threads(self.num_threads)
+            return _step_blocks(self._bounds, *args)
+
+    def _reset_one(self, i: int, infos: dict, seed=None, options=None) -> dict:
+        env = self.envs[i]
+        obs, info = env.reset(seed=seed, options=options)
+        self._obs[i] = obs
+        self._bind(i)
+        self._started[i] = True
+        self._done[i] = False
+        self._any_done = bool(self._done.any())
+        return self._add_info(infos, info, i)
+
+    def _finish(self, i: int) -> dict:
+        """Sub-env i's episode is over: the info it adds beside the per-step keys (its metrics at
+        the end of an episode, as ``ReachEnv.step`` builds them; its fault)."""
+        env = self.envs[i]
+        status = int(self._status[i])
+        if status != OK:
+            message = FAULTS[status]
+            if status == MUSCLE_ERROR:
+                physics = env.physics
+                try:
+                    actuation.raise_if_invalid(physics.model.ptr, physics.data.ptr)
+                except actuation.MuscleStateError as err:
+                    message = str(err)
+            else:
+                message = {NOT_FINITE: "the joint angles turned non-finite",
+                           MUJOCO_WARNING: "MuJoCo raised a warning (e.g. unstable accelerations)"}[status]
+            env._needs_reset = True
+            return {"fault": FAULTS[status], "fault_message": message}
+        env.task.record_external_steps(env.physics, self._steps)  # metrics, d ← eq. 16-17
+        env._needs_reset = True
+        metrics = env.task.episode_metrics()
+        metrics["mean_excitation"] = float(env._actions.clip(0.0, 1.0).mean())
+        self._d[i] = metrics["next_d"]
+        return {"episode_metrics": metrics}
+
+    def _env_info(self, i: int, extra: dict) -> dict:
+        """Sub-env i's info of this step as ``ReachEnv.step`` returns it."""
+        if "fault" in extra:
+            return dict(extra)
+        info = {"tracking_error": float(self._tracking[i]), "hand_error": float(self._hand[i]),
+                "evaluation": self._evaluation[i].copy(), "d": int(self._d[i])}
+        info.update(extra)
+        return info
+
+    def _sync_to_envs(self) -> None:
+        """Bring the sub-envs' own bookkeeping up to the batch's (before Python code reads them)."""
+        if self._synced:
+            return
+        for i, env in enumerate(self.envs):
+            if not self._started[i]:
+                continue
+            t, task = int(self._t[i]), env.task
+            if task.step_count != t and t < self._steps:  # at T the episode was finished in _finish
+                task.record_external_steps(env.physics, t)
+            obs = self._obs[i]
+            env._activation = obs[OBSERVATION_SLICES["activation"]].copy()
+            task._excitation = obs[OBSERVATION_SLICES["excitation"]].copy()
+            env._needs_reset = bool(self._done[i])
+            env.physics.show_target(task.episode.target[task.step_count])
+        self._synced = True
+
+    def _sync_from_envs(self) -> None:
+        """Re-read what Python code may have changed in the sub-envs (a reset, a step, the phase d)."""
+        for i, env in enumerate(self.envs):
+            self._d[i] = env.d
+            if env._needs_reset and not self._started[i]:
+                continue
+            if (not self._started[i] or env.task.episode.theta.ctypes.data != self._table[i, _THETA]
+                    or env.task.step_count != self._t[i]):
+                self._bind(i)
+                self._started[i] = True
+                self._done[i] = env._needs_reset
+        self._all_started = bool(self._started.all())
+        self._any_done = bool(self._done.any())
