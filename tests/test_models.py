@@ -170,3 +170,37 @@ def test_a_joint_its_muscles_move_one_way_only_is_named(tmp_path):
     path.write_text(text)
     with pytest.raises(ValueError, match="joint 'elbow': no muscle decreases its angle"):
         suite.load(str(path), "reach_stable", task_kwargs={"goal_joint_angles": OWN_GOAL})
+
+
+# -- Gymnasium
+
+def test_arm26_gymnasium_ids_have_its_shapes():
+    import gymnasium
+
+    import ptl_mj.gym  # noqa: F401 (registers the ids)
+
+    for env_id in ("ptl_mj/Arm26ReachStable-v0", "ptl_mj/Arm26ReachUnstable-v0"):
+        env = gymnasium.make(env_id, duration=0.02, reward="hand")
+        try:
+            obs, _ = env.reset(seed=0)
+            slices = env.unwrapped.observation_slices
+            assert env.action_space.shape == (6,) and obs.shape == env.observation_space.shape == (28,)
+            assert slices["tendon_force"] == slice(22, 28)
+            for _ in range(20):
+                obs, reward, _, truncated, info = env.step(env.action_space.sample())
+            assert truncated and reward <= 0 and info["evaluation"].shape == (6, 2)
+        finally:
+            env.close()
+
+
+def test_an_own_model_in_gymnasium():
+    import gymnasium
+
+    import ptl_mj.gym  # noqa: F401
+
+    env = gymnasium.make("ptl_mj/ReachStable-v0", model=str(OWN), goal_joint_angles=OWN_GOAL, duration=0.02)
+    try:
+        obs, _ = env.reset(seed=0)
+        assert env.action_space.shape == (3,) and obs.shape == (1 * 5 + 3 * 3,)
+    finally:
+        env.close()

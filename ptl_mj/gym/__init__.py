@@ -25,4 +25,11 @@ for _id, _task in IDS.items():
         register(id=_id, entry_point="ptl_mj.gym.env:ReachEnv", vector_entry_point="ptl_mj.gym.vec:ReachVectorEnv",
                  kwargs={"task": _task})
 
-__all__ = ["IDS", "OBSERVATION_SIZE", "OBSERVATION_SLICES", "REWARDS", "ReachEnv"]
+# OpenSim's Arm26 (ptl_mj.suite.arm26): six muscles, two joints
+ARM26_IDS = {"ptl_mj/Arm26ReachStable-v0": "reach_stable", "ptl_mj/Arm26ReachUnstable-v0": "reach_unstable"}
+
+for _id, _task in ARM26_IDS.items():
+    if _id not in registry:
+        register(id=_id, entry_point="ptl_mj.gym.env:ReachEnv", kwargs={"task": _task, "model": "arm26"})
+
+__all__ = ["ARM26_IDS", "IDS", "OBSERVATION_SIZE", "OBSERVATION_SLICES", "REWARDS", "ReachEnv"]

@@ -1,4 +1,5 @@
-"""The ``ptl_arm`` reaches as Gymnasium environments: a thin wrapper over :mod:`ptl_mj.suite`.
+"""The reaches of :mod:`ptl_mj.suite` as Gymnasium environments: a thin wrapper over it, for any
+model (``model=``: the paper arm ``"arm"``, ``"arm26"``, or the path of an MJCF file).
 
 Why a wrapper of ours and not shimmy's ``DmControlCompatibilityV0``: shimmy registers only its
 own list of dm_control ids, returns the task's (4, 2) evaluation as the reward (Gymnasium wants
@@ -20,20 +21,32 @@ import numpy as np
 from gymnasium import spaces
 
 from ptl_mj import suite
-from ptl_mj.suite import ptl_arm
+from ptl_mj.suite import kinematics, ptl_arm
 from ptl_mj.suite.ptl_arm import TaskArgumentError
 
 REWARDS = ("tracking", "hand", "evaluation")
-_OBSERVATION = (  # (key of the dm_control observation, size, low, high): the flat Box in this order
-    ("joint_angles", 2, -np.inf, np.inf), ("joint_velocities", 2, -np.inf, np.inf),
-    ("target", 2, -np.inf, np.inf), ("target_velocity", 2, -np.inf, np.inf), ("error", 2, -np.inf, np.inf),
-    ("activation", 4, 0.0, 1.0), ("excitation", 4, 0.0, 1.0), ("tendon_force", 4, 0.0, np.inf))
-OBSERVATION_SLICES = {}  # key -> slice of the flat observation
-_start = 0
-for _key, _size, _, _ in _OBSERVATION:
-    OBSERVATION_SLICES[_key] = slice(_start, _start + _size)
-    _start += _size
-OBSERVATION_SIZE = _start
+_BOUNDS = {"activation": (0.0, 1.0), "excitation": (0.0, 1.0), "tendon_force": (0.0, np.inf)}  # others: ±inf
+
+
+def observation_layout(muscles: int, joints: int) -> tuple[tuple[str, int, float, float], ...]:
+    """(key of the dm_control observation, size, low, high) for N ``muscles`` and M ``joints``: the
+    flat Box in this order."""
+    return tuple((key, size, *_BOUNDS.get(key, (-np.inf, np.inf)))
+                 for key, size in ptl_arm.observation_sizes(muscles, joints))
+
+
+def observation_slices(muscles: int, joints: int) -> dict[str, slice]:
+    """key -> slice of the flat observation for N ``muscles`` and M ``joints``."""
+    out, start = {}, 0
+    for key, size, _, _ in observation_layout(muscles, joints):
+        out[key] = slice(start, start + size)
+        start += size
+    return out
+
+
+_PAPER_ARM = (4, 2)  # the paper arm's muscles and joints (models/arm.xml), the layout of the constants below
+OBSERVATION_SLICES = observation_slices(*_PAPER_ARM)  # the paper arm's; ReachEnv.observation_slices any model's
+OBSERVATION_SIZE = max(s.stop for s in OBSERVATION_SLICES.values())
 _RENDERING = weakref.WeakSet()  # environments holding a GL renderer, closed at exit (see _close_renderers)
 
 
@@ -51,16 +64,20 @@ class UnknownKeywordError(TaskArgumentError, TypeError):
 _MAX_PIXELS = 16384  # render()'s width and height at most
 
 
-def check_keywords(task: str = "reach_stable", **keywords: Any) -> None:
+def check_keywords(task: str = "reach_stable", model: str = "arm", **keywords: Any) -> None:
     """Type and range checks of :class:`ReachEnv`'s own keywords, and the names of the task's:
     a :class:`~ptl_mj.suite.ptl_arm.TaskArgumentError` (a ``ValueError``, with ``.keyword``) naming
     the first keyword that cannot be used. A bool keyword takes only ``True`` or ``False``; the
     task checks its own values when it is built."""
     if not isinstance(task, str) or task not in ptl_arm.SUITE:
         raise TaskArgumentError("task", f"task must be one of {', '.join(map(repr, ptl_arm.SUITE))}, got {task!r}")
+    if not isinstance(model, str) or not (model in suite.MODEL_DOMAINS or model.endswith(".xml")):
+        raise TaskArgumentError("model", f"model must be one of {', '.join(map(repr, suite.MODEL_DOMAINS))} or "
+                                         f"the path of an MJCF file (.xml), got {model!r}")
     own = {"reward": "tracking", "symmetric_actions": False, "render_mode": None, "width": 640, "height": 480,
-           "camera": "side"}
-    allowed = set(inspect.signature(ptl_arm.SUITE[task]).parameters)
+           "camera": "side", "model": "arm"}
+    factories = suite.task_module(suite.domain_of(model)[0]).SUITE
+    allowed = set(inspect.signature(factories[task]).parameters) - {"model"}
     for key, value in keywords.items():
         if key not in own and key not in allowed:
             raise UnknownKeywordError(key, f"{key}: unknown keyword {key!r} of {task}; valid: "
@@ -90,6 +107,13 @@ class ReachEnv(gymnasium.Env):
     task's phased target θ_T(t) (eq. 13), whose phase d the task updates after every episode
     (eq. 16-17). Ids: ``ptl_mj/ReachStable-v0`` (start hanging at rest, θ = (0, 0)) and
     ``ptl_mj/ReachUnstable-v0`` (start θ = (1.0, 0.2) rad, where gravity pulls the arm down).
+
+    The same for OpenSim's Arm26 (``model="arm26"``; ids ``ptl_mj/Arm26ReachStable-v0`` and
+    ``ptl_mj/Arm26ReachUnstable-v0``: six muscles, :mod:`ptl_mj.suite.arm26`) and any Thelen-muscle
+    MJCF (``model="path/to/arm.xml"``, :mod:`ptl_mj.suite.model_arm`): N muscles and M joints read
+    from the model. The tables below are the paper arm's (N = 4, M = 2); for another model the
+    action is (N,), the observation has the same entries with M or N values each
+    (:attr:`observation_slices`), ``evaluation`` is (N, 2) and the hand is (x, y, z).
 
     ## Action Space
 
@@ -166,6 +190,7 @@ class ReachEnv(gymnasium.Env):
     | `render_mode`       | str   | `None`       | ``"rgb_array"``: ``render()`` returns H × W × 3 uint8|
     | `width`, `height`   | int   | 640, 480     | ``render()``'s picture in pixels                     |
     | `camera`            | str   | `"side"`     | a camera of ``models/arm.xml`` (``"side"``, ``"wide"``) |
+    | `model`             | str   | `"arm"`      | ``"arm"``, ``"arm26"`` or the path of an MJCF file    |
     | any task keyword    |       | the task's   | passed to the task unchanged: ``goal``, ``goal_joint_angles``, ``duration``, ``phased``, ``initial_d``, ``phase_rule``, ``sensor_noise``, ``execution_noise``, ``p``, ``m``, ``k``, ``e0``, ``kappa``, ``random`` (see ``help(ptl_mj.suite.ptl_arm.reach_stable)``) |
 
     The task's phase d persists across episodes: it is the curriculum. ``reset(seed=s)`` reseeds
@@ -177,29 +202,34 @@ class ReachEnv(gymnasium.Env):
 
     def __init__(self, task: str = "reach_stable", reward: str = "tracking", symmetric_actions: bool = False,
                  render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "side",
-                 **task_kwargs: Any):
-        check_keywords(task, reward=reward, symmetric_actions=symmetric_actions, render_mode=render_mode,
-                       width=width, height=height, camera=camera, **task_kwargs)
-        self.task_name, self.reward_name = task, reward
+                 model: str = "arm", **task_kwargs: Any):
+        check_keywords(task, model=model, reward=reward, symmetric_actions=symmetric_actions,
+                       render_mode=render_mode, width=width, height=height, camera=camera, **task_kwargs)
+        self.task_name, self.reward_name, self.model = task, reward, model
         self.symmetric_actions = symmetric_actions
         self.render_mode = render_mode
         self._render_size, self._camera = (height, width), camera
         self._view = None
         try:
-            self._env = suite.load("ptl_arm", task, task_kwargs=task_kwargs)
+            self._env = suite.load(suite.domain_of(model)[0], task, task_kwargs=task_kwargs)
         except TypeError as err:  # keywords that cannot go together (goal and goal_joint_angles)
             named = tuple(k for k in task_kwargs if k in str(err)) or tuple(task_kwargs) or ("task",)
             raise TaskArgumentError(named, str(err)) from None
         self.task, self.physics = self._env.task, self._env.physics
-        self._links = self.physics.link_lengths()
+        n = self.task.muscles
+        two_link = getattr(self.physics, "kinematics", None)
+        self._two_link = two_link if isinstance(two_link, kinematics.TwoLink) else None
+        self._links = (two_link.l1, two_link.l2) if self._two_link else None  # the paper arm's, else None
+        layout = observation_layout(n, self.task.joints)
+        self.observation_slices = observation_slices(n, self.task.joints)
         low = 0.0 if not self.symmetric_actions else -1.0
-        self.action_space = spaces.Box(low, 1.0, (4,), np.float32)
+        self.action_space = spaces.Box(low, 1.0, (n,), np.float32)
         self.observation_space = spaces.Box(
-            np.concatenate([np.full(size, lo) for _, size, lo, _ in _OBSERVATION]),
-            np.concatenate([np.full(size, hi) for _, size, _, hi in _OBSERVATION]), dtype=np.float64)
+            np.concatenate([np.full(size, lo) for _, size, lo, _ in layout]),
+            np.concatenate([np.full(size, hi) for _, size, _, hi in layout]), dtype=np.float64)
         self._needs_reset = True
-        self._actions = np.zeros((self.task.steps, 4))  # the episode's excitations u before clipping
-        self._activation = np.zeros(4)
+        self._actions = np.zeros((self.task.steps, n))  # the episode's excitations u before clipping
+        self._activation = np.zeros(n)
 
     # -- Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -222,10 +252,10 @@ class ReachEnv(gymnasium.Env):
         obs = ts.observation
         self._activation = obs["activation"]
         episode, t = self.task.episode, self.task.step_count
-        x1, x2 = episode.target[t].tolist()
-        y1, y2 = episode.theta[t].tolist()
-        tracking = math.hypot(x1 - y1, x2 - y2)
-        hand = self._hand_distance(x1, x2, y1, y2)
+        x, y = episode.target[t].tolist(), episode.theta[t].tolist()
+        tracking = math.hypot(*(a - b for a, b in zip(x, y)))
+        hand = self._hand_distance(*x, *y) if self._two_link else \
+            float(np.linalg.norm(self.physics.hand_at(episode.target[t]) - self.physics.hand_at(episode.theta[t])))
         info = {"tracking_error": tracking, "hand_error": hand, "evaluation": ts.reward, "d": self.task.schedule.d}
         if self.reward_name == "tracking":
             reward = -tracking
@@ -287,12 +317,10 @@ class ReachEnv(gymnasium.Env):
         self.task.schedule.d = int(d)
 
     def _hand_distance(self, a1, a2, b1, b2) -> float:
-        """‖h(a) − h(b)‖ in m for postures a, b (rad): :meth:`ptl_arm.Physics.hand_at` on scalars
-        (a tested twin; the array version costs a third of an ``env.step``)."""
-        l1, l2 = self._links
-        dx = l1 * (math.sin(a1) - math.sin(b1)) + l2 * (math.sin(a1 + a2) - math.sin(b1 + b2))
-        dz = l1 * (math.cos(b1) - math.cos(a1)) + l2 * (math.cos(b1 + b2) - math.cos(a1 + a2))
-        return math.hypot(dx, dz)
+        """The paper arm's ‖h(a) − h(b)‖ in m for postures a, b (rad):
+        :meth:`ptl_mj.suite.kinematics.TwoLink.distance` (a tested twin of ``hand_at``; the array
+        version costs a third of an ``env.step``)."""
+        return self._two_link.distance(a1, a2, b1, b2)
 
 
 @atexit.register

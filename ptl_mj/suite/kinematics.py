@@ -57,7 +57,7 @@ class TwoLink:
         l1, l2 = self.l1, self.l2
         dx = l1 * (math.sin(a1) - math.sin(b1)) + l2 * (math.sin(a1 + a2) - math.sin(b1 + b2))
         dz = l1 * (math.cos(b1) - math.cos(a1)) + l2 * (math.cos(b1 + b2) - math.cos(a1 + a2))
-        return math.sqrt(dx * dx + dz * dz)
+        return math.hypot(dx, dz)
 
     def inverse(self, hand, joint_range) -> np.ndarray:
         """Joint angles (rad) putting the hand at (x, z) m, elbow branch θ2 ≥ 0 (SPEC §3).
