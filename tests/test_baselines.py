@@ -495,3 +495,19 @@ def test_any_setting_trains_cleanly_or_is_one_line_naming_its_key(case):
             if not any(word in line for word in NUMERICAL):
                 assert any(names_key(line, k) for k in perturbed), (line, perturbed)
                 assert not list(Path(".").iterdir()), "it wrote files"
+
+
+def test_a_config_files_task_seed_and_name_are_used_or_refused(tmp_path):
+    cfg = tmp_path / "b.toml"
+    cfg.write_text('name = "mine"\nseed = 7\n[task]\nname = "reach_unstable"\n')
+    out = tmp_path / "run"
+    code, _, err = quiet(cli.main, "--algo", "ppo", "--steps", 128, "--out", out, "--config", cfg, *PPO_TINY)
+    assert code == 0, err
+    saved = configs.loads((out / rundir.CONFIG).read_text(), "config.toml")
+    assert (saved["name"], saved["seed"], saved["task"]["name"]) == ("mine", 7, "reach_unstable")
+    for text, key in (('name = "a/b"', "name"), ('[baselines]\nalgo = "sac"', "baselines.algo"),
+                      ('seed = -1', "seed"), ('[task]\nname = "reach"', "unknown task")):
+        cfg.write_text(text + "\n")
+        code, _, err = quiet(cli.main, "--algo", "ppo", "--steps", 128, "--out", tmp_path / "bad", "--config", cfg,
+                             *PPO_TINY)
+        assert code == 2 and key in one_error_line(err) and not (tmp_path / "bad").exists()

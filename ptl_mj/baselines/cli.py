@@ -71,11 +71,11 @@ def main(argv=None) -> int:
                                      epilog="python -m ptl_mj.baselines --evaluate DIR [DIR ...] [--d D]: replay "
                                             "finished runs' policies for one episode at phase D (default 1)")
     parser.add_argument("--algo", required=True, choices=configs.ALGOS)
-    parser.add_argument("--task", default="reach_stable", choices=configs.TASKS)
+    parser.add_argument("--task", choices=configs.TASKS, help="the task (default: the config's, else reach_stable)")
     parser.add_argument("--phased", action="store_true", help="phased targets (eq. 13-17); default d = 1")
     parser.add_argument("--no-noise", action="store_true", help="sensor and execution noise off (default on)")
     parser.add_argument("--steps", type=int, required=True, help="sample budget in 1 ms environment steps")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, help="the seed (default: the config's, else 0)")
     parser.add_argument("--out", type=Path, required=True, help="the run directory")
     parser.add_argument("--config", type=Path, help="a TOML file with [baselines] (and [task]) settings")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

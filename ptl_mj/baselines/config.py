@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 
 from ptl_mj.files import InputError, parse_toml
 
 ALGOS = ("ppo", "sac")
+NAME = re.compile(r"(?!\.+$)[A-Za-z0-9_.-]{1,64}")  # a run group's name: a path component everywhere
 TASKS = ("reach_stable", "reach_unstable")
 # SB3's defaults except where a trial on reach_stable (seed 0, 100k samples; results/baselines/TUNING.md)
 # did better: action_repeat 10 (both), PPO's actions in [0, 1] and n_steps 512 agent steps
@@ -65,8 +67,18 @@ def build(algo: str, task: str, phased: bool, steps: int, seed: int, noise: bool
           raw: dict | None = None, source: str = "config") -> dict:
     """A resolved config from the command line's choices and an optional parsed TOML ``raw``
     (whose ``[baselines]`` and ``[task]`` entries override the defaults; the command line's
-    ``algo``, ``task``, ``phased``, ``steps`` and ``seed`` override ``raw``)."""
+    ``task``, ``steps`` and ``seed`` override ``raw``'s, and ``task`` or ``seed`` None takes
+    ``raw``'s or the default; ``raw``'s ``baselines.algo``, if any, must be ``algo``)."""
     raw = copy.deepcopy(raw or {})
+    if task is None:
+        task = _table(raw, "task", source).get("name", "reach_stable")
+    if seed is None:
+        seed = raw.get("seed", 0)
+    if "algo" in _table(raw, "baselines", source) and raw["baselines"]["algo"] != algo:
+        raise ConfigError(f"{source}: baselines.algo = {raw['baselines']['algo']!r} but --algo is {algo}")
+    name = raw.get("name", run_name(algo, bool(phased) or _table(raw, "task", source).get("phased") is True))
+    if not isinstance(name, str) or not NAME.fullmatch(name):
+        raise ConfigError(f"{source}: name must be letters, digits, '_', '-' or '.' (not only dots), got {name!r}")
     unknown = sorted(set(raw) - {"name", "seed", "steps", "task", "baselines"})
     if unknown:
         raise ConfigError(f"{source}: unknown key(s) {', '.join(map(repr, unknown))}; "
@@ -83,11 +95,11 @@ def build(algo: str, task: str, phased: bool, steps: int, seed: int, noise: bool
         raise ConfigError(f"{source}: task.phased must be true or false, got {task_raw['phased']!r}")
     phased = bool(phased) or task_raw.get("phased", False)
     task_table = {k: v for k, v in task_raw.items() if k not in ("name", "phased")}
-    if task not in TASKS:
-        raise ConfigError(f"unknown task {task!r}; valid: {', '.join(TASKS)}")
+    if not isinstance(task, str) or task not in TASKS:
+        raise ConfigError(f"{source}: unknown task {task!r} (task.name, --task); valid: {', '.join(TASKS)}")
     if not noise:
         task_table.update(sensor_noise=False, execution_noise=False)
-    cfg = {"name": str(raw.get("name", run_name(algo, phased))), "seed": seed, "steps": steps,
+    cfg = {"name": name, "seed": seed, "steps": steps,
            "task": {"name": task, "phased": bool(phased), **task_table}, "baselines": agent}
     check(cfg, source)
     return cfg
