@@ -17,10 +17,10 @@
   forces); here the range is enforced by MuJoCo's soft limits (see docs/arm26.md).
 
   Wrapping: MuJoCo wraps tendons around spheres and infinite cylinders only. OpenSim's two
-  (finite) cylinders are cylinders here; its two ellipsoids are spheres, one of them out of the
-  path (choices and their cost in length: docs/arm26.md). OpenSim's quadrant (the side a wrap
-  may take) becomes a side site on that side where that follows OpenSim's path (TRIlongglen);
-  elsewhere the tendon takes the shorter side, as OpenSim's does.
+  (finite) cylinders are cylinders here, one of them out of the path; its two ellipsoids are
+  spheres (choices and their cost in length: docs/arm26.md). No wrap has a side site: each tendon
+  takes the shorter side, as OpenSim's does wherever it wraps (OpenSim's quadrants as side sites
+  cost more length; docs/arm26.md).
   Each wrap geom sits in the path segment where OpenSim wraps it.
 
   Muscles: one general actuator per tendon, dyntype/biastype "user", actdim 2
@@ -79,10 +79,12 @@
       <site name="BIClong-P2" pos="-0.028945 0.01391 0.15639"/>
       <site name="BICshort-P1" pos="0.004675 -0.01231 0.13475"/>
       <site name="BICshort-P2" pos="-0.007075 -0.04004 0.14507"/>
-      <!-- WrapCylinder TRIlongglen (radius 0.003, length 0.03), quadrant x: side site on its +x -->
+      <!-- WrapCylinder TRIlongglen (radius 0.003, length 0.03), quadrant x: a cylinder, shown but NOT in
+           TRIlong's path: OpenSim wraps it in the same segment (P1-P2) as TRIlonghh, and MuJoCo chains
+           geoms without a site between them only for parallel cylinders; the sphere for TRIlonghh
+           stands for both (docs/arm26.md) -->
       <frame name="TRIlongglen" pos="-0.043905 -0.0039 0.1478" euler="1.37532 -0.294612 2.43596">
         <geom name="TRIlongglen" class="wrap" type="cylinder" size="0.003 0.015"/>
-        <site name="TRIlongglen-side" class="wrap" pos="0.01 0 0"/>
       </frame>
 
       <!-- r_humerus; joint r_shoulder at base_offset (-0.017545 -0.007 0.17), rotation1 axis -->
@@ -111,13 +113,11 @@
         <site name="BICshort-P4" pos="0.01703 -0.12125 -0.01079"/>
         <site name="BICshort-P5" pos="0.0228 -0.1754 -0.0063"/>
         <site name="BRA-P1" pos="0.0068 -0.1739 -0.0036"/>
-        <!-- WrapEllipsoid TRIlonghh (semi-axes 0.035 0.02 0.02), quadrant z: a sphere of radius 0.02 (its
-             short semi-axes), shown but NOT in TRIlong's path: OpenSim wraps it in the same segment
-             (P1-P2) as TRIlongglen, and MuJoCo allows one geom per segment unless all are parallel
-             cylinders; dropping it costs TRIlong up to 10.4 mm, the sphere in place of TRIlongglen
-             up to 39 mm (docs/arm26.md) -->
+        <!-- WrapEllipsoid TRIlonghh (semi-axes 0.035 0.02 0.02), quadrant z: a sphere of radius 0.035 (its
+             long semi-axis: the sphere around it), no side site (the shorter side), standing for it and
+             for TRIlongglen in TRIlong's segment P1-P2 (docs/arm26.md) -->
         <frame name="TRIlonghh" pos="-0.0078 -0.0041 -0.0014" euler="3.00162 -0.853466 2.57419">
-          <geom name="TRIlonghh" class="wrap" type="sphere" size="0.02"/>
+          <geom name="TRIlonghh" class="wrap" type="sphere" size="0.035"/>
         </frame>
         <!-- WrapEllipsoid BIClonghh (semi-axes 0.025 0.02 0.02), quadrant -y: a sphere of radius 0.02 (its
              short semi-axes), no side site: the tendon takes the shorter side, as OpenSim's does
@@ -152,7 +152,7 @@
   <tendon>
     <spatial name="TRIlong">
       <site site="TRIlong-P1"/>
-      <geom geom="TRIlongglen" sidesite="TRIlongglen-side"/>
+      <geom geom="TRIlonghh"/>
       <site site="TRIlong-P2"/>
       <site site="TRIlong-P3"/>
       <site site="TRIlong-P4"/>

@@ -9,9 +9,10 @@
    (:data:`SUBSTITUTES`, docs/arm26.md), the difference is asserted against its documented cost.
 2. Forward dynamics from rest with the muscles in equilibrium, 1 s under each excitation pattern of
    :data:`PATTERNS`: joint angles within 0.5°, tendon forces within 1 % of F0, at every 1 ms sample.
-   A tendon is so stiff that 0.1 mm of path length is 2 % F0 in its linear region, so this check
+   The motions cross OpenSim's TRIlong switch at −0.289 rad, where its path length jumps 8.5 mm and
+   its tendon force by more than F0, and the substitutes' geometry differs (check 1), so this check
    runs with the wraps that MuJoCo substitutes (TRIlongglen, TRIlonghh, BIClonghh) off on both
-   sides; the substitutes' cost in length is check 1's.
+   sides: it checks the muscles, bodies, joints, gravity and the TRI cylinder.
 
 Run with ``-s`` to see the figures; docs/arm26.md tabulates them. ``-m slow`` runs a denser grid.
 """
@@ -56,8 +57,10 @@ SWITCH_MARGIN = 0.01  # rad excluded on either side of a switch
 # Where MuJoCo's substitute differs from OpenSim's wrap (docs/arm26.md): (muscle, shoulder
 # interval, what, bound on |ΔL| in m, on |Δr| in m).
 SUBSTITUTES = (
-    ("TRIlong", (-0.2880, 0.7260), "TRIlongglen: MuJoCo's cylinder is infinite, OpenSim's 3 cm long", 2.0e-3, 4e-3),
-    ("TRIlong", (1.0800, 2.5232), "TRIlonghh: not in MuJoCo's path (OpenSim wraps it from 1.080 rad)", 11e-3, 25e-3),
+    ("TRIlong", (-0.2880, 0.7260), "TRIlonghh sphere for TRIlongglen + TRIlonghh, OpenSim wrapping neither", 1.0e-3, 4.5e-3),
+    ("TRIlong", (0.7266, 1.0800), "TRIlonghh sphere for TRIlongglen + TRIlonghh, OpenSim wrapping the glen only", 1.0e-3, 8e-3),
+    ("TRIlong", (1.0800, 2.5232), "TRIlonghh sphere for TRIlongglen + TRIlonghh, OpenSim wrapping both", 7e-3, 26e-3),
+    ("TRIlong", (2.5238, np.pi), "TRIlonghh sphere for TRIlongglen + TRIlonghh, OpenSim wrapping the glen only", 1.0e-3, 8e-3),
     ("BIClong", (0.5460, 1.5904), "BIClonghh: MuJoCo's sphere touches where OpenSim's ellipsoid does not", 1.3e-3, 3e-3),
     ("BIClong", (-np.pi, 0.5146), "BIClonghh: sphere for the ellipsoid, both touching", 0.5e-3, 4e-3),
     ("BIClong", (1.5910, np.pi), "BIClonghh: sphere for the ellipsoid, both touching", 0.5e-3, 4e-3),
@@ -183,11 +186,11 @@ START = (0.2, 1.2)  # rad: shoulder, elbow at rest
 
 @pytest.fixture(scope="module")
 def physics_without_substitutes(tmp_path_factory):
-    """models/arm26.xml with TRIlongglen and BIClonghh out of the tendon paths (TRIlonghh is not in one)."""
+    """models/arm26.xml with TRIlonghh and BIClonghh out of the tendon paths (TRIlongglen is in none)."""
     from ptl_mj.physics.model import model_path
 
     text = model_path("arm26.xml").read_text()
-    text, n = re.subn(r'\s*<geom geom="(TRIlongglen|BIClonghh)"[^>]*/>', "", text)
+    text, n = re.subn(r'\s*<geom geom="(TRIlonghh|BIClonghh)"[^>]*/>', "", text)
     assert n == 2
     path = tmp_path_factory.mktemp("arm26") / "arm26_without_substitutes.xml"
     path.write_text(text)
