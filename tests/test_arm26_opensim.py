@@ -2,7 +2,7 @@
 
 1. Geometry, on a grid over both joints' ranges: each muscle's musculotendon length and its moment
    arms about both joints (MuJoCo's tendon Jacobian against OpenSim's −∂L/∂q, central differences;
-   ``computeMomentArm`` differs from that slope by up to 1.5 % on wrapping muscles). Bar: 1 mm and
+   OpenSim's ``computeMomentArm`` departs from that slope on wrapping muscles, TRIlong's by mm). Bar: 1 mm and
    1.5 mm. Excluded: windows around the shoulder angles where OpenSim's own wrapping switches on or
    off (:data:`SWITCHES`, found by scanning OpenSim's path lengths; its length jumps there). Where
    MuJoCo's wrapping substitutes differ from OpenSim's ellipsoids and finite cylinder
