@@ -28,7 +28,8 @@ buffer with ``numpy.load(allow_pickle=False)``; the pickles of an earlier versio
 checkpoint: the weights, the optimisers, the normaliser, SAC's buffer and the phases come back;
 the episode that was running is restarted, PPO's partly filled rollout is collected again, and the
 random streams restart from a seed derived from the step count, so a resumed run is reproducible
-but not bit-identical to an
+(SAC's buffer, written first, may hold up to ``checkpoint_every`` episodes more than the checkpoint
+after an interruption; they are kept) but not bit-identical to an
 uninterrupted one. A run with the same config and seed is bit-identical (except ``wall_s``).
 """
 
