@@ -272,8 +272,17 @@ def test_a_trajectory_holding_objects_is_refused(tmp_path):
 def test_a_missing_or_truncated_file_the_evaluation_needs_is_named(finished, tmp_path):
     import shutil
 
+    import torch
+
     run = tmp_path / "run"
     shutil.copytree(finished, run)
+    state = torch.load(run / "policy.pt", weights_only=True)
+    torch.save({**state, "normalizer": None}, run / "policy.pt")  # the normaliser's statistics lost
+    before = snapshot(run)
+    code, _, err = quiet(cli.main, "--evaluate", run)
+    assert code == 2 and f"{run / 'policy.pt'}" in one_error_line(err) and "normaliser" in err
+    assert snapshot(run) == before  # no evaluation with a fresh normaliser
+    torch.save(state, run / "policy.pt")
     data = (run / "policy.pt").read_bytes()
     (run / "policy.pt").write_bytes(data[: len(data) // 2])
     code, _, err = quiet(cli.main, "--evaluate", run)
