@@ -223,7 +223,7 @@ def save_trajectory(path, trajectory: dict) -> Path:
     missing = [k for k in TRAJECTORY_KEYS if k not in trajectory]
     if missing:
         raise ValueError(f"trajectory lacks {', '.join(missing)}")
-    keys = TRAJECTORY_KEYS + (("iteration",) if trajectory.get("iteration") is not None else ())
+    keys = TRAJECTORY_KEYS + tuple(k for k in ("iteration", "model") if trajectory.get(k) is not None)
     arrays = {k: np.asarray(trajectory[k]) for k in keys}
     return atomic_write(path, write=lambda f: np.savez_compressed(f, **arrays))
 
@@ -248,6 +248,8 @@ def load_trajectory(path) -> dict:
     out["d"], out["task"] = int(out["d"]), str(out["task"])
     if "iteration" in out:
         out["iteration"] = int(out["iteration"])
+    if "model" in out:  # absent for the paper arm; else "arm26" or an MJCF path
+        out["model"] = str(out["model"])
     return out
 
 

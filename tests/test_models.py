@@ -204,3 +204,30 @@ def test_an_own_model_in_gymnasium():
         assert env.action_space.shape == (3,) and obs.shape == (1 * 5 + 3 * 3,)
     finally:
         env.close()
+
+
+# -- render
+
+@pytest.mark.parametrize("model", ["arm26", str(OWN)])
+def test_a_trained_run_renders_with_every_muscle(tmp_path, model, monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "osmesa"))
+    from ptl_mj.viz import presets, render
+    from ptl_mj.viz.gl import require_gl
+
+    cfg = small(model, iterations=1, duration=0.1)
+    train.train(cfg, tmp_path / "run", progress=False)
+    traj = load_trajectory(tmp_path / "run" / "trajectory.npz")
+    assert traj["model"] == model
+    preset = presets.from_dict({"width": 160, "height": 120, "fps": 30, "samples": 0, "overlay": "panel",
+                                "panel_width": 160}, name="tiny")
+    stats = render.render([tmp_path / "run"], tmp_path / "run.mp4", preset=preset, progress=False)
+    assert stats["frames"] == 4 and stats["width"] == 320 and (tmp_path / "run.mp4").stat().st_size > 0
+    require_gl()
+    from ptl_mj.viz.scene import ArmView
+
+    with ArmView(preset, 120, 160, model=model) as view:
+        n = len(view.muscle_names())
+        assert len(view.tendons) == n
+        low = view.draw(traj["theta"][0], traj["theta_target"][0], np.zeros(n))
+        high = view.draw(traj["theta"][0], traj["theta_target"][0], np.ones(n))
+        assert (low != high).any()  # every tendon coloured by its activation

@@ -93,7 +93,8 @@ class Learner:
         metrics["mean_excitation"] = float(total_u / (task.muscles * task.steps))
         if not math.isfinite(metrics["mean_excitation"]):
             raise FloatingPointError("the Q-network diverged: excitations are not finite")
-        traj = episode_trajectory(task, self.cfg["task"]["name"], metrics["d"], *rec) if record else None
+        traj = episode_trajectory(task, self.cfg["task"]["name"], metrics["d"], *rec,
+                                  model=self.cfg.get("model")) if record else None
         return metrics, traj
 
     # -- checkpoints
@@ -134,6 +135,7 @@ class Policy:
         self.update = OnlineUpdate(self.net)
         self.scales = state_scales(cfg)
         self.task_name = cfg["task"]["name"]
+        self.model, self.domain = cfg.get("model", "arm"), configs.domain(cfg)
         self.task_kwargs = configs.task_kwargs(cfg)
         self.muscles = self.update.outputs // 2
         self.u = np.zeros(self.muscles)  # the conventional network's excitation, kept between steps

@@ -16,10 +16,14 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from ptl_mj.physics.names import MUSCLES
 from ptl_mj.viz.scene import activation_rgb
 
-_SHORT = ("SF", "SE", "EF", "EE")
+_SHORT = {"shoulder_flexor": "SF", "shoulder_extensor": "SE", "elbow_flexor": "EF", "elbow_extensor": "EE"}
+
+
+def _short(name: str) -> str:
+    """A muscle's name in a few letters (the paper arm's: SF, SE, EF, EE)."""
+    return _SHORT.get(name, name[:4])
 _INK, _MUTED, _PAPER, _GRID = (25, 25, 30), (95, 95, 105), (248, 248, 250), (215, 215, 222)
 _ASCII = str.maketrans({"θ": "theta", "−": "-", "·": "."})
 
@@ -62,7 +66,7 @@ def _text(draw, xy, s, fnt, fill=_INK, anchor="la"):
 
 def _now(motion, k) -> dict:
     e = motion.error_deg[k]
-    return {"t": motion.t[k], "e1": e[0], "e2": e[1], "e": float(np.hypot(*e)),
+    return {"t": motion.t[k], "errors": e, "e": float(np.linalg.norm(e)),
             "hand": motion.hand_error_cm[k], "path": motion.path_error_cm[k], "a": motion.activation[k]}
 
 
@@ -92,7 +96,7 @@ class Panel:
         # the error over the episode, |θT − θ| in degrees
         x0, x1, y0, y1 = pad + y(26), w - pad, y(330), y(420)
         self._plot = (x0, x1, y0, y1)
-        e = np.hypot(*m.error_deg.T)
+        e = np.linalg.norm(m.error_deg, axis=1)
         self._top = top = max(1.0, float(np.nanmax(e)) * 1.05)
         d.rectangle([x0, y0, x1, y1], outline=_GRID)
         _text(d, (pad, y(312)), "|θT − θ| over the episode (deg)", self.f_small, _MUTED)
@@ -124,16 +128,19 @@ class Panel:
         d = ImageDraw.Draw(img)
         pad = y(14)
         _text(d, (pad, y(62)), f"t = {now['t']:5.2f} s  of {m.t[-1]:.2f} s", self.f_body)
-        _text(d, (pad, y(130)), f"shoulder {now['e1']:+6.2f}°   elbow {now['e2']:+6.2f}°", self.f_body)
+        _text(d, (pad, y(130)), _fit(d, "   ".join(f"{name} {e:+6.2f}°" for name, e in zip(m.joints, now["errors"])),
+                                    self.f_body, self.width - 2 * pad), self.f_body)
         _text(d, (pad, y(152)), f"hand {now['hand']:5.2f} cm to target, {now['path']:5.2f} cm to path",
               self.f_small)
         bar0, bar1 = pad + y(120), self.width - pad - y(40)
-        for i, (name, a) in enumerate(zip(MUSCLES, now["a"])):
-            top = y(198 + 26 * i)
-            _text(d, (pad, top + y(8)), name.replace("_", " "), self.f_small, anchor="lm")
-            d.rectangle([bar0, top, bar1, top + y(16)], outline=_GRID, fill=(255, 255, 255))
-            d.rectangle([bar0, top, bar0 + a * (bar1 - bar0), top + y(16)], fill=activation_rgb255(a))
-            _text(d, (bar1 + y(4), top + y(8)), f"{a:.2f}", self.f_small, anchor="lm")
+        step = min(26.0, 104.0 / max(1, len(m.muscles)))  # N bars between y = 198 and 302
+        bar = min(16.0, step - 3)
+        for i, (name, a) in enumerate(zip(m.muscles, now["a"])):
+            top = y(198 + step * i)
+            _text(d, (pad, top + y(bar / 2)), name.replace("_", " "), self.f_small, anchor="lm")
+            d.rectangle([bar0, top, bar1, top + y(bar)], outline=_GRID, fill=(255, 255, 255))
+            d.rectangle([bar0, top, bar0 + a * (bar1 - bar0), top + y(bar)], fill=activation_rgb255(a))
+            _text(d, (bar1 + y(4), top + y(bar / 2)), f"{a:.2f}", self.f_small, anchor="lm")
         x, yy = self._to_plot(now["t"], now["e"])
         x0, x1, y0, y1 = self._plot
         d.line([(x, y0), (x, y1)], fill=(200, 60, 50), width=max(1, y(1)))
@@ -163,14 +170,14 @@ def text_box(image: np.ndarray, motion, k: int) -> np.ndarray:
     lines = [f"t = {now['t']:5.2f} s   d = {motion.d}",
              f"error {now['e']:5.2f}°   hand {now['hand']:5.2f} cm"]
     width = max([d.textlength(x, font=f_body) for x in lines] + [d.textlength(motion.label, font=f_title)])
-    width = max(width, 4 * round(34 * s))
+    width = max(width, len(motion.muscles) * round(34 * s))
     box = [pad // 2, pad // 2, pad + width + pad, pad + line * 3 + round(20 * s) + pad // 2]
     d.rectangle(box, fill=(255, 255, 255, 190))
     _text(d, (pad, pad), _fit(d, motion.label, f_title, image.shape[1] - 2 * pad), f_title)
     for i, x in enumerate(lines):
         _text(d, (pad, pad + line * (i + 1)), x, f_body)
     top = pad + line * 3 + round(2 * s)
-    for i, (name, a) in enumerate(zip(_SHORT, now["a"])):
+    for i, (name, a) in enumerate(zip(map(_short, motion.muscles), now["a"])):
         x = pad + i * round(34 * s)
         d.rectangle([x, top, x + round(30 * s), top + round(14 * s)], fill=activation_rgb255(a))
         _text(d, (x + round(15 * s), top + round(7 * s)), name, font(round(9 * s), True), (255, 255, 255), "mm")

@@ -38,18 +38,21 @@ class Motion:
     task: str
     d: int
     t: np.ndarray  # (T+1,) s
-    theta: np.ndarray  # (T+1, 2) rad, actual
-    theta_target: np.ndarray  # (T+1, 2) rad, phased target
-    activation: np.ndarray  # (T+1, 4)
-    hand: np.ndarray  # (T+1, 2) m, the hand at theta
-    path: np.ndarray  # (T+1, 2) m, the hand along the precise trajectory
-    error_deg: np.ndarray  # (T+1, 2) θ_T − θ in degrees
+    theta: np.ndarray  # (T+1, M) rad, actual
+    theta_target: np.ndarray  # (T+1, M) rad, phased target
+    activation: np.ndarray  # (T+1, N)
+    hand: np.ndarray  # (T+1, 2 or 3) m, the hand at theta
+    path: np.ndarray  # (T+1, 2 or 3) m, the hand along the precise trajectory
+    error_deg: np.ndarray  # (T+1, M) θ_T − θ in degrees
     hand_error_cm: np.ndarray  # (T+1,) hand to the target posture's hand
     path_error_cm: np.ndarray  # (T+1,) hand to the precise trajectory's hand
+    muscles: tuple[str, ...] = ("shoulder_flexor", "shoulder_extensor", "elbow_flexor", "elbow_extensor")
+    joints: tuple[str, ...] = ("shoulder", "elbow")  # the model's names (the defaults: the paper arm's)
 
     @classmethod
-    def from_trajectory(cls, traj: dict, label: str, hand_at) -> "Motion":
-        """``traj`` in :mod:`ptl_mj.suite.rollout`'s format; ``hand_at(theta)`` gives hand (x, z) in m."""
+    def from_trajectory(cls, traj: dict, label: str, hand_at, muscles=None, joints=None) -> "Motion":
+        """``traj`` in :mod:`ptl_mj.suite.rollout`'s format; ``hand_at(theta)`` gives the hand in m;
+        ``muscles``, ``joints``: the model's names (default the paper arm's)."""
         arrays = {k: np.asarray(traj[k], float) for k in ("t", "theta", "theta_target", "theta_precise",
                                                           "activation")}
         for key, value in arrays.items():
@@ -58,11 +61,12 @@ class Motion:
                 raise ValueError(f"{label}: {key} is not finite at sample {bad}")
         theta, target = arrays["theta"], arrays["theta_target"]
         hand, path = hand_at(theta), hand_at(arrays["theta_precise"])
+        names = {k: tuple(v) for k, v in (("muscles", muscles), ("joints", joints)) if v is not None}
         return cls(label=label, task=str(traj.get("task", "")), d=int(traj.get("d", 0)), t=arrays["t"],
                    theta=theta, theta_target=target, activation=arrays["activation"], hand=hand, path=path,
                    error_deg=np.degrees(target - theta),
                    hand_error_cm=100 * np.linalg.norm(hand_at(target) - hand, axis=-1),
-                   path_error_cm=100 * np.linalg.norm(path - hand, axis=-1))
+                   path_error_cm=100 * np.linalg.norm(path - hand, axis=-1), **names)
 
 
 def frame_indices(t, fps: float, end: float | None = None) -> np.ndarray:
@@ -120,6 +124,9 @@ def _draw(runs, out, preset, still, poster_at, progress) -> dict:
     tasks = sorted({str(traj.get("task", "")) for traj, _ in runs} - {""})
     if len(tasks) > 1:
         raise ValueError(f"runs side by side must share a task, got {', '.join(tasks)}")
+    models = sorted({str(traj.get("model", "arm")) for traj, _ in runs})  # no entry: the paper arm
+    if len(models) > 1:
+        raise ValueError(f"runs side by side must share a model, got {', '.join(models)}")
     gl.require_gl()
     from ptl_mj.viz import overlay  # after require_gl: these import MuJoCo
     from ptl_mj.viz.scene import ArmView
@@ -129,8 +136,9 @@ def _draw(runs, out, preset, still, poster_at, progress) -> dict:
     rows = -(-n // cols)
     tile_h, tile_w = preset.tile_size()
     height, width = rows * tile_h, cols * tile_w
-    with ArmView(preset, preset.height, preset.width) as view:
-        motions = [Motion.from_trajectory(traj, label, view.hand_at) for traj, label in runs]
+    with ArmView(preset, preset.height, preset.width, model=models[0]) as view:
+        motions = [Motion.from_trajectory(traj, label, view.hand_at, view.muscle_names(), view.joint_names())
+                   for traj, label in runs]
         t0 = min(m.t[0] for m in motions)
         end = max(m.t[-1] for m in motions)
         frames = [frame_indices(m.t, preset.fps, end) for m in motions]

@@ -52,10 +52,10 @@ def rollout_checkpoint(path) -> dict:
 
     policy = load_policy(path)
     task, kwargs = policy.task_name, dict(policy.task_kwargs or {})
-    env = suite.load("ptl_arm", task, task_kwargs=kwargs)
+    env = suite.load(getattr(policy, "domain", "ptl_arm"), task, task_kwargs=kwargs)
     try:
         print(f"render: rolling out {path} on {task} ({env.task.steps * env.physics.timestep():g} s)",
               file=sys.stderr, flush=True)
-        return record_episode(env, policy, task_name=task)
+        return record_episode(env, policy, task_name=task, model=getattr(policy, "model", None))
     finally:
         env.physics.free()
