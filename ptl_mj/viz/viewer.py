@@ -1,6 +1,8 @@
-"""Interactive viewer: ``python -m ptl_mj.viewer --task reach_stable [--policy zero|random|PATH]``.
+"""Interactive viewer: ``python -m ptl_mj.viewer --task reach_stable [--model arm|arm26|PATH] [--policy zero|random|PATH]``.
 
-Opens dm_control's viewer (a GLFW window) on a ``ptl_arm`` task driven by a policy:
+Opens dm_control's viewer (a GLFW window) on a task of the paper arm (``--model arm``, the
+default), OpenSim's Arm26 (``--model arm26``) or an MJCF file of one's own (``--model PATH``;
+give ``--goal`` for it) driven by a policy:
 ``zero`` (all excitations 0), ``random`` (uniform excitations in [0, 1) from a seeded RNG) or
 the path of a learner checkpoint (loaded with ``ptl_mj.learn.learner.load_policy``; its task and task
 arguments are used unless ``--task``/``--duration`` say otherwise). The translucent green ghost
@@ -35,21 +37,31 @@ class ViewerError(RuntimeError):
     """The viewer cannot start (no display, wrong OpenGL backend, no learner)."""
 
 
+def _paper_arm_muscles() -> int:
+    from ptl_mj.physics import names
+
+    return len(names.MUSCLES)
+
+
 class ZeroPolicy:
-    """All four excitations 0."""
+    """Every excitation 0, for ``muscles`` muscles (default: the paper arm's; the viewer sets its model's)."""
+
+    def __init__(self, muscles: int | None = None):
+        self.muscles = muscles or _paper_arm_muscles()
 
     def __call__(self, time_step) -> np.ndarray:
-        return np.zeros(4)
+        return np.zeros(self.muscles)
 
 
 class RandomPolicy:
-    """Excitations drawn uniformly from [0, 1) at every step, from a seeded RNG."""
+    """Excitations drawn uniformly from [0, 1) at every step, from a seeded RNG, for ``muscles`` muscles."""
 
-    def __init__(self, seed=None):
+    def __init__(self, seed=None, muscles: int | None = None):
         self._rng = np.random.default_rng(seed)
+        self.muscles = muscles or _paper_arm_muscles()
 
     def __call__(self, time_step) -> np.ndarray:
-        return self._rng.uniform(0.0, 1.0, 4)
+        return self._rng.uniform(0.0, 1.0, self.muscles)
 
 
 def make_policy(spec: str, seed=None):
@@ -181,6 +193,10 @@ def main(argv=None) -> None:
                              "checkpoint's, else 0)")
     parser.add_argument("--duration", type=float, default=None,
                         help="reach time t_f in s (default: the checkpoint's, else the task's 10 s)")
+    parser.add_argument("--model", default=None, help="arm (the paper arm), arm26, or the path of an MJCF file "
+                        "(default: the checkpoint's, else arm)")
+    parser.add_argument("--goal", type=float, nargs="+", default=None, metavar="RAD",
+                        help="goal joint angles in rad (needed for a model of one's own)")
     parser.add_argument("--paused", action="store_true", help="start paused (Space runs)")
     args = parser.parse_args(argv)
     if backend_error is not None:
@@ -199,14 +215,20 @@ def main(argv=None) -> None:
         task_kwargs["random"] = 0 if args.seed is None else args.seed
     if args.duration is not None:
         task_kwargs["duration"] = args.duration
+    if args.goal is not None:
+        task_kwargs["goal_joint_angles"] = tuple(args.goal)
+    model = args.model or getattr(policy, "model", None) or "arm"
+    domain = suite.domain_of(model)[0]
     try:  # build once here so that bad arguments fail before a window opens
-        env = suite.load(DOMAIN, task, task_kwargs=task_kwargs)
-    except (TypeError, ValueError) as err:
+        env = suite.load(domain, task, task_kwargs=task_kwargs)
+    except (TypeError, ValueError, FileNotFoundError) as err:
         sys.exit(f"ptl_mj.viz.viewer: error: {err}")
+    if isinstance(policy, (ZeroPolicy, RandomPolicy)):
+        policy.muscles = env.task.muscles
 
     from dm_control import _render
 
-    print(f"ptl_mj.viz.viewer: {DOMAIN}/{task}, policy {args.policy}, OpenGL backend {_render.BACKEND}, "
+    print(f"ptl_mj.viz.viewer: {domain}/{task}, policy {args.policy}, OpenGL backend {_render.BACKEND}, "
           f"display {os.environ['DISPLAY']}", flush=True)
     try:
         # the same environment on every restart: the task's phase schedule carries over
