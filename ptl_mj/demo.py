@@ -12,10 +12,12 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ptl_mj.commands import command
 from ptl_mj.physics.arm import load_physics
 from ptl_mj.physics.names import MUSCLES
 
 
+@command()
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.demo", description=__doc__)
     parser.add_argument("--duration", type=float, default=2.0, help="simulated seconds (default 2)")

@@ -2,7 +2,10 @@
 
 import sys
 
-from ptl_mj.control.open_loop import main
+from ptl_mj.commands import command
+from ptl_mj.control.open_loop import main as _main
+
+main = command()(_main)  # the standard of every command (ptl_mj.commands)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -66,6 +66,14 @@ def test_every_entry_module_exits_with_mains_status(path):
                for c in calls), f"{path}: no sys.exit(main())"
 
 
+@pytest.mark.parametrize("path", _entry_modules(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_entry_modules_main_keeps_the_standard(path):
+    import importlib
+
+    module = importlib.import_module(".".join(path.relative_to(ROOT).with_suffix("").parts))
+    assert callable(getattr(module.main, "unwrapped", None)), f"{path}: main is not wrapped by ptl_mj.commands"
+
+
 def test_the_wrapper_maps_what_escapes_to_the_standard_statuses():
     def raising(err):
         def main(argv):
