@@ -520,3 +520,20 @@ def test_a_config_files_task_seed_and_name_are_used_or_refused(tmp_path):
         code, _, err = quiet(cli.main, "--algo", "ppo", "--steps", 128, "--out", tmp_path / "bad", "--config", cfg,
                              *PPO_TINY)
         assert code == 2 and key in one_error_line(err) and not (tmp_path / "bad").exists()
+
+
+def test_render_and_the_viewer_load_a_baseline_runs_files_without_running_code(finished, tmp_path):
+    import torch
+
+    from ptl_mj.viz import sources, viewer
+
+    traj, label = sources.load_source(finished)  # a baseline run is replayed from its trajectory.npz
+    assert label == finished.name and len(traj["t"]) == 51
+    marker = tmp_path / "pwned"
+    crafted = tmp_path / "policy.pt"
+    torch.save(Payload(marker), crafted)
+    for path in (finished / "policy.pt", crafted):  # a baseline's checkpoint is no learner checkpoint
+        for load in (sources.load_source, lambda p: viewer.make_policy(str(p))):
+            with pytest.raises(rundir.RunError, match=str(path)):
+                load(path)
+    assert not marker.exists()
