@@ -89,7 +89,7 @@ def test_default_threads_are_the_cores_at_most_the_arms():
     assert envs.unwrapped.num_threads == 1
     envs.close()
     envs = make(64, duration=0.001)
-    assert envs.unwrapped.num_threads == min(vec.available_cores(), 64, vec.numba.config.NUMBA_NUM_THREADS)
+    assert envs.unwrapped.num_threads == min(vec.available_cores(), 64)
     envs.close()
 
 
@@ -174,6 +174,8 @@ def test_bad_input_is_named():
         make(2, num_threads=3)
     with pytest.raises(ValueError, match="num_threads must be a positive integer"):
         make(2, num_threads=0)
+    with pytest.raises(ValueError, match="more than the .* cores"):
+        make(64, num_threads=vec.available_cores() + 1)
     with pytest.raises(ValueError, match="autoreset_mode must be one of"):
         make(2, autoreset_mode="later")
     with pytest.raises(ValueError, match="random must be an int seed"):

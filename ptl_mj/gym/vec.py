@@ -34,8 +34,11 @@ in the middle of an episode).
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
+import threading
+import weakref
 from typing import Any
 
 import gymnasium
@@ -289,28 +292,139 @@ def _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynpr
     truncated[i] = t == steps
 
 
+@intrinsic
+def _fetch_add(typingctx, address, value):
+    """Atomically add ``value`` to the int64 at ``address``; returns the value before."""
+    def codegen(context, builder, signature, args):
+        ptr = builder.inttoptr(args[0], ir.PointerType(ir.IntType(64)))
+        return builder.atomic_rmw("add", ptr, args[1], "seq_cst")
+
+    return types.int64(types.int64, types.int64), codegen
+
+
+@intrinsic
+def _load(typingctx, address):
+    """Atomically load the int64 at ``address``."""
+    def codegen(context, builder, signature, args):
+        ptr = builder.inttoptr(args[0], ir.PointerType(ir.IntType(64)))
+        return builder.load_atomic(ptr, "seq_cst", 8)
+
+    return types.int64(types.int64), codegen
+
+
+@intrinsic
+def _store(typingctx, address, value):
+    """Atomically store ``value`` into the int64 at ``address``."""
+    def codegen(context, builder, signature, args):
+        ptr = builder.inttoptr(args[0], ir.PointerType(ir.IntType(64)))
+        builder.store_atomic(args[1], ptr, "seq_cst", 8)
+        return context.get_dummy_value()
+
+    return types.void(types.int64, types.int64), codegen
+
+
+@intrinsic
+def _call_int(typingctx, fn):
+    """Call ``int fn(void)`` given its integer address (``sched_yield``)."""
+    def codegen(context, builder, signature, args):
+        fnty = ir.FunctionType(ir.IntType(32), [])
+        return builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [])
+
+    return types.int32(types.int64), codegen
+
+
+# the batch's counters, int64 words of its ``_control`` array: arms done, episodes ended, then
+# for each thread's block b the next arm of it to claim (blocks: arms bounds[b]..bounds[b+1]-1)
+_DONE, _ENDED, _NEXT = 0, 1, 2
+
+
 @numba.njit(cache=True, nogil=True)
-def _step_block(lo, hi, active, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr,
-                offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status):
-    ended = 0
-    for i in range(lo, hi):
-        if active[i]:
-            _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr,
-                      offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status)
-            ended += truncated[i] or status[i] != OK
-    return ended
+def _begin(control, bounds):
+    """Open a new step: no arm done, no episode ended, then every block's first arm claimable."""
+    base = control.ctypes.data
+    _store(base + 8 * _DONE, 0)
+    _store(base + 8 * _ENDED, 0)
+    for b in range(bounds.shape[0] - 1):
+        _store(base + 8 * (_NEXT + b), bounds[b])
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _step_blocks(bounds, active, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr,
-                 offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status):
-    """Block b = arms bounds[b]..bounds[b+1]−1, one block per thread."""
-    ended = 0
-    for b in numba.prange(bounds.shape[0] - 1):
-        ended += _step_block(bounds[b], bounds[b + 1], active, conf, table, fparams, qgroups, dgroups, muscles, dyntype,
-                    dynprm, biasprm, actadr, offsets, actions, t_now, force, obs, reward, truncated, tracking,
-                    hand, evaluation, status)
-    return ended
+@numba.njit(cache=True, nogil=True)
+def _work(control, bounds, block, lead, yield_fn, active, conf, table, fparams, qgroups, dgroups, muscles, dyntype,
+          dynprm, biasprm, actadr, offsets, actions, t_now, force, obs, reward, truncated, tracking, hand,
+          evaluation, status):
+    """Step the arms of this thread's ``block``, claimed one at a time (atomic counters), then
+    those left in the other blocks; the lead (the caller of ``step``) then waits for the arms
+    other threads still hold and returns how many episodes ended. Each arm stays with its
+    thread's core (its data in that core's cache) as long as the threads keep up; a thread the
+    OS has not scheduled yet finds its arms taken by the others and returns at once, so it
+    never holds a step up."""
+    base = control.ctypes.data
+    blocks = bounds.shape[0] - 1
+    n = bounds[blocks]
+    for k in range(blocks):
+        b = (block + k) % blocks
+        end = bounds[b + 1]
+        while True:
+            i = _fetch_add(base + 8 * (_NEXT + b), 1)
+            if i >= end:
+                break
+            if active[i]:
+                _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr,
+                          offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status)
+                if truncated[i] or status[i] != OK:
+                    _fetch_add(base + 8 * _ENDED, 1)
+            _fetch_add(base + 8 * _DONE, 1)
+    if not lead:
+        return 0
+    spins = 0
+    while _load(base + 8 * _DONE) < n:  # at most one arm per other thread is still being stepped
+        spins += 1
+        if spins > 64 and yield_fn != 0:
+            _call_int(yield_fn)
+    return _load(base + 8 * _ENDED)
+
+
+class _Helpers:
+    """``count`` daemon threads (blocks 1..count) that join each step of a batch (see
+    :func:`_work`): each waits for the next step, then calls the kernel without the GIL."""
+
+    def __init__(self, count: int, control, bounds, args: tuple):
+        self._cond = threading.Condition()
+        self._step, self._stop = 0, False
+        self._threads = [threading.Thread(target=self._loop, args=((control, bounds, k + 1, False, *args),),
+                                          name=f"ptl_mj-vec-{k + 1}", daemon=True) for k in range(count)]
+        for thread in self._threads:
+            thread.start()
+
+    def _loop(self, args) -> None:
+        seen = 0
+        while True:
+            with self._cond:
+                while self._step == seen and not self._stop:
+                    self._cond.wait()
+                if self._stop:
+                    return
+                seen = self._step
+            _work(*args)
+
+    def wake(self) -> None:
+        with self._cond:
+            self._step += 1
+            self._cond.notify_all()
+
+    def stop(self) -> None:
+        with self._cond:
+            self._stop = True
+            self._cond.notify_all()
+        for thread in self._threads:
+            thread.join()
+
+
+def _sched_yield_address() -> int:
+    try:
+        return ctypes.cast(ctypes.CDLL(None).sched_yield, ctypes.c_void_p).value
+    except (OSError, AttributeError):  # no sched_yield: spin
+        return 0
 
 
 def _share_model(env: ReachEnv, owner) -> None:
@@ -338,16 +452,16 @@ def _positive_int(name, value) -> int:
 
 
 def _check_threads(num_threads, num_envs) -> int:
-    limit = numba.config.NUMBA_NUM_THREADS
+    cores = available_cores()
     if num_threads is None:
-        return max(1, min(available_cores(), num_envs, limit))
+        return max(1, min(cores, num_envs))
     num_threads = _positive_int("num_threads", num_threads)
     if num_threads > num_envs:
         raise ValueError(f"num_threads={num_threads} is more than num_envs={num_envs}: each thread steps "
-                         f"a block of at least one arm; use num_threads <= {num_envs}")
-    if num_threads > limit:
-        raise ValueError(f"num_threads={num_threads} is more than Numba's thread pool of {limit} "
-                         f"(NUMBA_NUM_THREADS, by default the cores); oversubscribing the cores only slows the arms")
+                         f"at least one arm; use num_threads <= {num_envs}")
+    if num_threads > cores:
+        raise ValueError(f"num_threads={num_threads} is more than the {cores} cores this process may use "
+                         f"(os.sched_getaffinity): threads beyond the cores only take turns on them")
     return num_threads
 
 
@@ -461,7 +575,19 @@ class ReachVectorEnv(VectorEnv):
         self._all_started = self._any_done = False
         self._started = np.zeros(n, dtype=bool)  # reset at least once
         self._done = np.zeros(n, dtype=bool)  # episode over: needs a reset before the next step
+        self._u = np.zeros((n, nm))
+        self._active = np.zeros(n, dtype=bool)
         self._bounds = np.array([b * n // self.num_threads for b in range(self.num_threads + 1)], dtype=np.int64)
+        self._control = np.zeros(_NEXT + self.num_threads, dtype=np.int64)
+        self._control[_NEXT:] = self._bounds[1:]  # nothing to claim until a step begins
+        self._work_args = (_sched_yield_address(), self._active, self._conf, self._table, self._fparams,
+                           self._qgroups, self._dgroups, self._muscles, *self._model_arrays, self._offsets, self._u,
+                           self._t, self._force, self._obs, self._reward, self._truncated, self._tracking,
+                           self._hand, self._evaluation, self._status)
+        self._helpers = None
+        if self.num_threads > 1:
+            self._helpers = _Helpers(self.num_threads - 1, self._control, self._bounds, self._work_args)
+            weakref.finalize(self, self._helpers.stop)
         self._synced = True
 
     def _bind(self, i: int) -> None:
@@ -601,6 +727,10 @@ class ReachVectorEnv(VectorEnv):
         return tuple(env.render() for env in self.envs)
 
     def close_extras(self, **kwargs) -> None:
+        helpers = getattr(self, "_helpers", None)
+        if helpers is not None:
+            helpers.stop()
+            self._helpers = None
         for env in getattr(self, "envs", ()):
             env.close()
 
@@ -690,14 +820,13 @@ class ReachVectorEnv(VectorEnv):
 
     def _run(self, active, u) -> int:
         """Step the active arms; returns how many episodes ended (truncated or faulted)."""
-        args = (active, self._conf, self._table, self._fparams, self._qgroups, self._dgroups, self._muscles,
-                *self._model_arrays, self._offsets, u, self._t, self._force, self._obs, self._reward,
-                self._truncated, self._tracking, self._hand, self._evaluation, self._status)
+        np.copyto(self._u, u)  # the threads read the step's inputs from buffers that outlive it
+        np.copyto(self._active, active)
         with SIMULATION_LOCK.shared(), timers_off():
-            if self.num_threads == 1:
-                return _step_block(0, self.num_envs, *args)
-            numba.set_num_threads(self.num_threads)
-            return _step_blocks(self._bounds, *args)
+            _begin(self._control, self._bounds)
+            if self._helpers is not None:
+                self._helpers.wake()
+            return _work(self._control, self._bounds, 0, True, *self._work_args)
 
     def _reset_one(self, i: int, infos: dict, seed=None, options=None) -> dict:
         env = self.envs[i]
