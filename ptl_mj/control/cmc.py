@@ -1,21 +1,23 @@
 """Computed muscle control (Thelen, Anderson and Delp 2003): the model-based reference.
 
-No learning: each 1 ms control step of a ``ptl_arm`` task turns the tracking error into four
-excitations with the arm's own model, read from ``env.physics``. The controller acts only
-through ``env.step(excitation)`` and never writes to the simulation's ``MjData``.
+No learning: each 1 ms control step of a reach task (any model: N muscles, M joints read from
+``env.physics``) turns the tracking error into N excitations with the arm's own model. The
+controller acts only through ``env.step(excitation)`` and never writes to the simulation's ``MjData``.
 
-1. PD feedback on the reference, in the paper's coordinates (θ1, θ2):
+1. PD feedback on the reference, per joint coordinate (the paper arm's θ1, θ2):
    θ̈* = θ̈_ref + kv·(θ̇_ref − θ̇) + kp·(θ_ref − θ), with θ̈_ref = 0 on the constant-velocity
    reach and θ, θ̇, θ_ref, θ̇_ref the observation's ``joint_angles``, ``joint_velocities``,
    ``target`` and ``target_velocity`` (sensor noise included when the task adds it); the model
    below (mass matrix, moment arms, fiber states) is the simulation's own, noise-free.
-2. Inverse dynamics: ``mj_inverse`` on a scratch copy of ``MjData`` with
-   qacc = (θ̈1*, θ̈2*/2, θ̈2*/2): the elbow's two hinges move equally, as the bisector equality
-   holds them. The generalized force g maps to (τ1, τ2) = (g0, (g1 + g2)/2) by virtual work
-   (δθ2 = δq_upper + δq_lower with the halves equal), as
-   :meth:`ptl_mj.physics.arm.Physics.joint_torques` maps the muscles' forces; the equality's own force
-   acts on the halves as (0, −f, f) and cancels in τ2.
-3. Static optimisation: minimise Σ a_i² subject to Σ_i r_i·F_i(a_i) = τ and a_min ≤ a_i ≤ 1
+2. Inverse dynamics: ``mj_inverse`` on a scratch copy of ``MjData`` with each coordinate's
+   acceleration split equally among its joints (the paper arm: qacc = (θ̈1*, θ̈2*/2, θ̈2*/2): the
+   elbow's two hinges move equally, as the bisector equality holds them). The generalized force g
+   maps to τ_j = mean of g over the coordinate's joints by virtual work (the paper arm:
+   (τ1, τ2) = (g0, (g1 + g2)/2), δθ2 = δq_upper + δq_lower with the halves equal), as
+   :meth:`ptl_mj.physics.model.Physics.joint_torques` maps the muscles' forces; the equality's own
+   force acts on the halves as (0, −f, f) and cancels in τ2.
+3. Static optimisation: minimise Σ a_i² subject to Σ_i r_ij·F_i(a_i) = τ_j for every joint j
+   (r the (N, M) moment arms, zero where a muscle does not cross a joint) and a_min ≤ a_i ≤ 1
    (SLSQP, ``scipy.optimize.minimize``), F_i linear in a (:func:`muscle_force_model`). The lower
    bound is the muscles' a_min = 0.01 rather than 0, since forces use ā = max(a, a_min)
    (paper eq. 1). A request beyond the muscles (no feasible point) takes the activations that
@@ -49,8 +51,8 @@ from scipy import optimize
 
 from ptl_mj import suite
 from ptl_mj.files import write_json
-from ptl_mj.physics import muscle, names
-from ptl_mj.physics.names import MUSCLES
+from ptl_mj.physics import muscle
+from ptl_mj.physics.model import ModelIds
 from ptl_mj.progress import Progress
 from ptl_mj.rundir import save_trajectory
 from ptl_mj.suite.rollout import record_episode
@@ -61,7 +63,9 @@ TRAJECTORY, METRICS, SETTINGS = "trajectory.npz", "metrics.json", "cmc.json"
 
 @dataclasses.dataclass(frozen=True)
 class Gains:
-    """PD gains per joint (θ1, θ2), kp in 1/s² and kv in 1/s, and the activation ``horizon`` in s.
+    """PD gains per joint (the paper arm's θ1, θ2), kp in 1/s² and kv in 1/s, and the activation
+    ``horizon`` in s. Gains whose values are all equal (the defaults) serve a model of any number
+    of joints (:meth:`for_joints`).
 
     Defaults: critically damped (kv = 2·√kp) at 20 rad/s; activations asked to reach their
     optimum within 10 ms, the look-ahead of Thelen et al. (2003). Measured on reach_stable
@@ -81,8 +85,9 @@ class Gains:
                 pair = tuple(float(v) for v in value)
             except (TypeError, ValueError):
                 pair = ()
-            if len(pair) != 2 or not all(math.isfinite(v) and v >= 0 for v in pair):
-                bad.append(f"{name}={value!r} (two finite numbers >= 0, one per joint)")
+            if not pair or not all(math.isfinite(v) and v >= 0 for v in pair) or \
+                    (name == "kv" and len(pair) != len(self.kp)):
+                bad.append(f"{name}={value!r} (finite numbers >= 0, one per joint, as many as kp)")
             else:
                 object.__setattr__(self, name, pair)
         h = self.horizon
@@ -93,14 +98,26 @@ class Gains:
         if bad:
             raise ValueError("bad CMC gains: " + "; ".join(bad))
 
+    def for_joints(self, joints: int) -> tuple[np.ndarray, np.ndarray]:
+        """(kp, kv) for a model of ``joints`` joints: as given, or one value repeated when all are equal."""
+        out = []
+        for name in ("kp", "kv"):
+            value = getattr(self, name)
+            if len(value) != joints:
+                if len(set(value)) != 1:
+                    raise ValueError(f"bad CMC gains: {name}={value} has {len(value)} values, the model {joints} joints")
+                value = value[:1] * joints
+            out.append(np.array(value))
+        return out[0], out[1]
+
 
 # --------------------------------------------------------------------------- the muscle as a function of a
 def muscle_params(model) -> dict[str, np.ndarray]:
     """Each Thelen parameter (the fields of :class:`ptl_mj.physics.muscle.MuscleParams`, read with
-    :meth:`~ptl_mj.physics.muscle.MuscleParams.unpack`) as a (4,) array in
-    :data:`ptl_mj.physics.names.MUSCLES` order; ``"ids"`` holds the actuator ids."""
+    :meth:`~ptl_mj.physics.muscle.MuscleParams.unpack`) as an (N,) array in the model's muscle
+    order; ``"ids"`` holds the actuator ids."""
     m = getattr(model, "ptr", model)
-    ids = np.array([m.actuator(name).id for name in MUSCLES])
+    ids = ModelIds.of(m).muscles
     rows = [muscle.MuscleParams.unpack(m.actuator_dynprm[i], m.actuator_biasprm[i]) for i in ids]
     out = {f.name: np.array([getattr(row, f.name) for row in rows]) for f in dataclasses.fields(muscle.MuscleParams)}
     out["ids"] = ids
@@ -118,7 +135,7 @@ def muscle_force_model(p: dict, activation, fiber_length, mtu_velocity):
     activation-dependent shape c = 0.25 + 0.75·ā is frozen at the current ā, so F is linear
     in a. At rest with the fiber in equilibrium the model is exact for any a; what it leaves out
     is the fiber's own reaction (a stronger pull stretches the tendon and shortens the fiber,
-    moving f_l), which the feedback absorbs. Returns (G, P), each (4,) in N.
+    moving f_l), which the feedback absorbs. Returns (G, P), each (N,) in N.
     """
     activation, fiber_length = np.asarray(activation, float), np.asarray(fiber_length, float)
     mtu_velocity = np.asarray(mtu_velocity, float)
@@ -141,7 +158,7 @@ def muscle_force_model(p: dict, activation, fiber_length, mtu_velocity):
 # --------------------------------------------------------------------------- static optimisation
 @dataclasses.dataclass(frozen=True)
 class Allocation:
-    """One static optimisation: ``activation`` (4,), the ``torque`` (2,) in N·m those activations
+    """One static optimisation: ``activation`` (N,), the ``torque`` (M,) in N·m those activations
     give by the model, and ``feasible`` (the request met within :data:`TORQUE_TOLERANCE`)."""
 
     activation: np.ndarray
@@ -152,7 +169,7 @@ class Allocation:
 def static_optimization(torque_matrix, torque, lower, upper, start=None) -> Allocation:
     """min Σ a_i² subject to ``torque_matrix @ a == torque`` and ``lower <= a <= upper`` (SLSQP).
 
-    ``torque_matrix`` (2, 4) holds r_i·G_i (N·m per unit activation), ``torque`` (2,) the request
+    ``torque_matrix`` (M, N) holds r_ij·G_i (N·m per unit activation), ``torque`` (M,) the request
     net of passive forces; ``start`` warm-starts SLSQP. If a joint's request lies beyond what its
     muscles give at their bounds, or SLSQP finds no point meeting it within 1e-6 N·m, the bounded
     least-squares activations minimising ‖torque_matrix @ a − torque‖ (``lsq_linear``, BVLS) are
@@ -160,8 +177,9 @@ def static_optimization(torque_matrix, torque, lower, upper, start=None) -> Allo
     """
     A, b = np.asarray(torque_matrix, float), np.asarray(torque, float)
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
-    if A.shape != (2, 4) or b.shape != (2,):
-        raise ValueError(f"torque_matrix must be (2, 4) and torque (2,), got {A.shape} and {b.shape}")
+    if A.ndim != 2 or b.shape != (A.shape[0],) or lower.shape != upper.shape != (A.shape[1],):
+        raise ValueError(f"torque_matrix must be (M, N) and torque (M,) for M joints and N muscles, "
+                         f"got {A.shape} and {b.shape}")
     if not (np.isfinite(A).all() and np.isfinite(b).all()):
         raise ValueError(f"static optimisation needs finite numbers, got torque {b.tolist()} and "
                          f"torque matrix {A.tolist()}")
@@ -197,7 +215,7 @@ def excitation_for(p: dict, activation, target, horizon):
 
 # --------------------------------------------------------------------------- the controller
 class ComputedMuscleControl:
-    """CMC as a policy for a ``ptl_arm`` environment: ``controller(time_step) -> excitations``.
+    """CMC as a policy for a reach environment of any model: ``controller(time_step) -> excitations``.
 
     Reads the model and the muscles' state from ``env.physics`` and runs inverse dynamics on its
     own ``MjData``. :attr:`log` keeps, per call: ``torque`` (τ requested, N·m),
@@ -213,10 +231,12 @@ class ComputedMuscleControl:
         self._model = m
         self._scratch = mujoco.MjData(m)
         self.params = muscle_params(m)
-        self._dofs = np.array([m.joint(n).dofadr[0] for n in names.JOINTS])
+        ids = ModelIds.of(m)
+        self._dofs = ids.dof  # each joint coordinate's dofs
+        self._spans = ids.spans  # (N, M): muscle i crosses joint j
         self._actadr = m.actuator_actadr[self.params["ids"]]
-        self._lower, self._upper = self.params["minimum_activation"].copy(), np.ones(4)
-        self._kp, self._kv = np.array(self.gains.kp), np.array(self.gains.kv)
+        self._lower, self._upper = self.params["minimum_activation"].copy(), np.ones(len(self.params["ids"]))
+        self._kp, self._kv = self.gains.for_joints(len(self._dofs))
         self.reset_log()
 
     def reset_log(self) -> None:
@@ -230,27 +250,31 @@ class ComputedMuscleControl:
                 + self._kp * (observation["target"] - observation["joint_angles"]))
 
     def inverse_dynamics(self, acceleration) -> np.ndarray:
-        """(τ1, τ2) in N·m giving joint accelerations (θ̈1, θ̈2) at the current state (``mj_inverse``
+        """τ (M,) in N·m giving joint accelerations θ̈ (M,) at the current state (``mj_inverse``
         on a scratch copy of the simulation's ``MjData``)."""
         m, s = self._model, self._scratch
         mujoco.mj_copyData(s, m, self.env.physics.data.ptr)
         s.qacc[:] = 0.0
-        s.qacc[self._dofs] = (acceleration[0], acceleration[1] / 2, acceleration[1] / 2)
+        for value, dofs in zip(acceleration, self._dofs):
+            s.qacc[dofs] = value / len(dofs)
         mujoco.mj_inverse(m, s)
-        g = s.qfrc_inverse[self._dofs]
-        return np.array([g[0], (g[1] + g[2]) / 2])
+        return np.array([s.qfrc_inverse[dofs].sum() / len(dofs) for dofs in self._dofs])
 
     def torque_model(self) -> tuple[np.ndarray, np.ndarray]:
-        """(torque matrix (2, 4) of r_i·G_i in N·m per unit activation, passive torque (2,) in N·m)
-        at the current state: joint j gets Σ_i r_i·F_i(a_i) over its two muscles (eq. 8)."""
+        """(torque matrix (M, N) of r_ij·G_i in N·m per unit activation, passive torque (M,) in N·m)
+        at the current state: joint j gets Σ_i r_ij·F_i(a_i) over the muscles crossing it (eq. 8)."""
         physics = self.env.physics
         d = physics.data.ptr
         G, P = muscle_force_model(self.params, d.act[self._actadr], d.act[self._actadr + 1],
                                   d.actuator_velocity[self.params["ids"]])
-        r = physics.moment_arms()
-        A = np.zeros((2, 4))
-        A[0, :2], A[1, 2:] = r[:2] * G[:2], r[2:] * G[2:]
-        return A, np.array([r[:2] @ P[:2], r[2:] @ P[2:]])
+        r = physics.moment_arm_matrix()
+        A = np.zeros(r.T.shape)
+        passive = np.empty(r.shape[1])
+        for j in range(r.shape[1]):
+            crossing = np.flatnonzero(self._spans[:, j])
+            A[j, crossing] = r[crossing, j] * G[crossing]
+            passive[j] = r[crossing, j] @ P[crossing]
+        return A, passive
 
     def __call__(self, time_step) -> np.ndarray:
         torque = self.inverse_dynamics(self.desired_accelerations(time_step.observation))
@@ -274,7 +298,7 @@ class ComputedMuscleControl:
         feasible = np.array(self.log["feasible"], bool)
         residual = (np.abs(np.array(self.log["torque"]) - np.array(self.log["muscle_torque"])).max(axis=1)
                     if n else np.zeros(0))
-        demand = np.array(self.log["excitation_demand"]).reshape(-1, 4)
+        demand = np.array(self.log["excitation_demand"]).reshape(-1, len(self._lower))
         return {
             "steps": n,
             "saturated_steps": int((~feasible).sum()),
@@ -285,21 +309,24 @@ class ComputedMuscleControl:
 
 
 # --------------------------------------------------------------------------- one episode
-def make_env(task: str = "reach_stable", duration: float | None = None, noise: bool = False, seed: int = 0):
-    """The task on its precise trajectory (``phased=False``: d = 1); noises off unless ``noise``."""
+def make_env(task: str = "reach_stable", duration: float | None = None, noise: bool = False, seed: int = 0,
+             model: str = "arm", **task_kwargs):
+    """The task of ``model`` (``"arm"``, ``"arm26"`` or an MJCF path) on its precise trajectory
+    (``phased=False``: d = 1); noises off unless ``noise``; ``task_kwargs`` to the task."""
     kwargs = {"phased": False, "random": seed}
     if not noise:
         kwargs.update(sensor_noise=None, execution_noise=None)
     if duration is not None:
         kwargs["duration"] = duration
-    return suite.load("ptl_arm", task, task_kwargs=kwargs)
+    return suite.load(suite.domain_of(model)[0], task, task_kwargs={**kwargs, **task_kwargs})
 
 
-def run_episode(env, gains: Gains | None = None, task_name: str = "", progress=None):
+def run_episode(env, gains: Gains | None = None, task_name: str = "", progress=None, model: str | None = None):
     """One CMC episode: returns (``task.episode_metrics()``, trajectory for
     :func:`ptl_mj.rundir.save_trajectory`, :meth:`ComputedMuscleControl.summary`).
 
-    ``progress(step, total)``, if given, is called after every control step."""
+    ``progress(step, total)``, if given, is called after every control step; ``model`` is recorded in
+    the trajectory unless it is the paper arm's."""
     controller = ComputedMuscleControl(env, gains)
     total = env.task.steps
     policy = controller
@@ -308,7 +335,7 @@ def run_episode(env, gains: Gains | None = None, task_name: str = "", progress=N
             u = controller(time_step)
             progress(len(controller.log["feasible"]), total)
             return u
-    trajectory = record_episode(env, policy, task_name)
+    trajectory = record_episode(env, policy, task_name, model=model)
     return env.task.episode_metrics(), trajectory, controller.summary()
 
 
@@ -327,6 +354,10 @@ def main(argv=None) -> int:
                                                  "on a ptl_arm task's precise trajectory: one episode, "
                                                  "its metrics.")
     parser.add_argument("--task", default="reach_stable", help=f"one of {', '.join(tasks)} (default reach_stable)")
+    parser.add_argument("--model", default="arm", help="arm (the paper arm, the default), arm26, or the path of "
+                        "an MJCF file")
+    parser.add_argument("--goal", type=float, nargs="+", metavar="RAD", help="goal joint angles in rad (needed "
+                        "for a model of one's own)")
     parser.add_argument("--duration", type=float, help="reach time in s (default: the task's, 10 s)")
     parser.add_argument("--noise", action="store_true", help="turn on the task's default sensor and execution noise")
     parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
@@ -352,8 +383,10 @@ def main(argv=None) -> int:
     try:
         if args.out is not None:
             _check_out(args.out, args.force)
-        env = make_env(args.task, args.duration, args.noise, args.seed)
-    except (FileExistsError, ValueError) as err:
+        extra = {} if args.goal is None else {"goal_joint_angles": tuple(args.goal)}
+        env = make_env(args.task, args.duration, args.noise, args.seed, model=args.model, **extra)
+        ComputedMuscleControl(env, gains)  # the gains fit the model's joints
+    except (FileExistsError, FileNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     try:
@@ -361,7 +394,7 @@ def main(argv=None) -> int:
             args.out.mkdir(parents=True, exist_ok=True)
         bar = Progress(env.task.steps, what="step", count_unit="steps", enabled=not args.quiet)
         start = time.perf_counter()
-        metrics, trajectory, summary = run_episode(env, gains, args.task,
+        metrics, trajectory, summary = run_episode(env, gains, args.task, model=args.model,
                                                    progress=None if args.quiet else lambda step, _: bar.update(step))
         wall = time.perf_counter() - start
         bar.close()
@@ -379,7 +412,8 @@ def main(argv=None) -> int:
     if args.out is not None:
         save_trajectory(args.out / TRAJECTORY, trajectory)
         write_json(args.out / METRICS, metrics)
-        write_json(args.out / SETTINGS, {"method": "cmc", "task": args.task, "duration": env.task.steps
+        model = {} if args.model == "arm" else {"model": args.model}
+        write_json(args.out / SETTINGS, {"method": "cmc", **model, "task": args.task, "duration": env.task.steps
                                           * env.task.timestep, "noise": args.noise, "seed": args.seed,
                                           "gains": dataclasses.asdict(gains), **summary,
                                           "wall_s": round(wall, 3)})
@@ -392,7 +426,7 @@ def main(argv=None) -> int:
 def _per_joint(values, default):
     if values is None:
         return default
-    return tuple(values) * 2 if len(values) == 1 else tuple(values)
+    return tuple(values) * len(default) if len(values) == 1 else tuple(values)
 
 
 if __name__ == "__main__":
