@@ -1,4 +1,4 @@
-"""Benchmarks: ``python -m ptl_mj.bench step|env|train|render|gym|sweep``.
+"""Benchmarks: ``python -m ptl_mj.bench step|env|train|render|gym|vec|sweep``.
 
 ``sweep``: runs per minute of a small sweep (8 runs of K = 20, T = 10,000) one at a time, on
 threads and on Ray, and Ray's start-up (:func:`ptl_mj.learn.ray_backend.benchmark`); the last line
@@ -435,6 +435,12 @@ def _gym_main(argv) -> int:
     return gym_bench.main(argv) or 0
 
 
+def _vec_main(argv) -> int:
+    from ptl_mj.gym import bench as gym_bench  # the gym extra: its own module and options
+
+    return gym_bench.main_vec(argv) or 0
+
+
 def _sweep_main(argv) -> int:
     from ptl_mj.learn import ray_backend  # the ray extra: its own module and options
 
@@ -451,6 +457,8 @@ MEASURED = {
 # Sub-commands with their own module and options: name -> (help, main(argv) -> exit status)
 DELEGATED = {
     "gym": ("steps/s of the Gymnasium env vs dm_control env.step vs bare mj_step (ptl_mj.gym.bench)", _gym_main),
+    "vec": ("steps/s of the batched env for N arms vs bare mj_step x cores, gym, Sync/Async/SubprocVecEnv "
+            "(ptl_mj.gym.bench)", _vec_main),
     "sweep": ("runs/minute of a sweep: one at a time, on threads, on Ray (ptl_mj.learn.ray_backend)", _sweep_main),
 }
 

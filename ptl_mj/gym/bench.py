@@ -81,3 +81,159 @@ def main(argv=None) -> None:
           f"{result['dm_control_steps_per_s']:,.0f}   bare mj_step: {result['mj_step_steps_per_s']:,.0f}   "
           f"wrapper overhead: {100 * result['overhead']:.1f} %")
     print(json.dumps(result))
+
+
+# -- python -m ptl_mj.bench vec
+VEC_ENVS = (1, 8, 64, 256)
+
+
+def _vec_rate(step, actions, steps: int) -> tuple[float, float]:
+    """(arm-steps per wall second, per CPU second of this process) of ``steps`` calls of ``step``
+    on ``actions[k % len]``: the wall rate is what a learner sees, the CPU rate what the cores
+    cost, whatever else runs on the machine."""
+    n = actions.shape[1]
+    wall, cpu = time.perf_counter(), time.process_time()
+    for k in range(steps):
+        step(actions[k % actions.shape[0]])
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    return steps * n / wall, steps * n / max(cpu, 1e-9)
+
+
+def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_processes: int = 8,
+              num_threads: int | None = None) -> dict:
+    """Steps/s of the batched env for each N in ``envs``, interleaved with its comparisons (a bare
+    compiled ``mj_step`` loop, the single Gymnasium env, ``SyncVectorEnv``/``AsyncVectorEnv`` of
+    it, SB3's ``SubprocVecEnv`` of it, and the SB3 adapter); best of ``repeats``. Process-based
+    vectorisers (one process per env) only up to ``max_processes`` envs."""
+    from gymnasium.vector import AsyncVectorEnv, SyncVectorEnv
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from ptl_mj.gym.env import ReachEnv
+    from ptl_mj.gym.sb3 import ReachSB3VecEnv
+    from ptl_mj.gym.vec import ReachVectorEnv, available_cores
+    from ptl_mj.learn.episode import physics_steps
+
+    cores = available_cores()
+    result = {"cores": cores, "arm_steps_per_timing": arm_steps, "n": {}}
+    bare_env = suite.load("ptl_arm", "reach_stable", task_kwargs={"random": 0, "duration": 10.0})
+    model, data = bare_env.physics.model.ptr, bare_env.physics.data.ptr
+    controls = np.full((arm_steps, model.nu), 0.2)
+    physics_steps(model, data, controls[:10])
+    single = gymnasium.make("ptl_mj/ReachStable-v0", duration=10.0)
+
+    def bare() -> float:
+        bare_env.reset()
+        start = time.process_time()
+        physics_steps(model, data, controls)
+        return arm_steps / (time.process_time() - start)
+
+    def single_rate() -> float:
+        single.reset(seed=0)
+        a = ACTION.astype(np.float32)
+        n = min(arm_steps, 5000)
+        return _time(lambda: single.step(a), n)
+
+    bare_rates, single_rates = [], []
+    try:
+        for n in envs:
+            steps = max(20, arm_steps // n)
+            duration = ((repeats + 1) * steps + 10) * suite.ptl_arm.TIMESTEP  # no episode ends inside
+            kw = {"duration": duration}
+            rng = np.random.default_rng(0)
+            actions = rng.uniform(0.0, 0.4, (min(steps, 64), n, 4)).astype(np.float32)
+            makers = {
+                "vec": lambda: ReachVectorEnv(n, num_threads=num_threads if num_threads is None else min(num_threads, n), **kw),
+                "sync": lambda: SyncVectorEnv([lambda: ReachEnv(**kw) for _ in range(n)]),
+                "sb3": lambda: ReachSB3VecEnv("ptl_mj/ReachStable-v0", n, num_threads=num_threads if num_threads is None else min(num_threads, n), **kw),
+            }
+            if n <= max_processes:
+                makers["async"] = lambda: AsyncVectorEnv([lambda: ReachEnv(**kw) for _ in range(n)],
+                                                         context="forkserver")
+                makers["subproc"] = lambda: SubprocVecEnv([lambda: ReachEnv(**kw) for _ in range(n)],
+                                                          start_method="forkserver")
+            made = {}
+            try:
+                for name, make in makers.items():
+                    made[name] = make()
+                rates = {name: [] for name in made}
+                cpu_rates = []
+                for r in range(repeats + 1):
+                    for name, env in made.items():
+                        if name in ("sb3", "subproc"):
+                            if r == 0:
+                                env.seed(0)
+                                env.reset()
+
+                            def step(a, env=env):
+                                env.step_async(a)
+                                env.step_wait()
+                        else:
+                            if r == 0:
+                                env.reset(seed=0)
+                            step = env.step
+                        wall, cpu = _vec_rate(step, actions, steps if r else 2)
+                        if r:
+                            rates[name].append(wall)
+                            if name == "vec":
+                                cpu_rates.append(cpu)
+                    if r:
+                        bare_rates.append(bare())
+                        single_rates.append(single_rate())
+                mj = max(bare_rates)
+                row = {f"{name}_steps_per_s": round(max(v), 1) for name, v in rates.items()}
+                row["vec_threads"] = made["vec"].num_threads
+                row["vec_cpu_us_per_step"] = round(1e6 / max(cpu_rates), 3)
+                row["vec_cost_vs_mj_step"] = round(mj / max(cpu_rates), 3)
+                row["vec_fraction_of_limit"] = round(max(rates["vec"]) / (mj * cores), 3)
+                result["n"][str(n)] = row
+                _print_vec_row(n, row, mj, cores, max(single_rates))
+            finally:
+                for env in made.values():
+                    env.close()
+    finally:
+        single.close()
+        bare_env.physics.free()
+    result["mj_step_steps_per_s"] = round(max(bare_rates), 1)
+    result["limit_steps_per_s"] = round(max(bare_rates) * cores, 1)
+    result["gym_steps_per_s"] = round(max(single_rates), 1)
+    return result
+
+
+def _print_vec_row(n, row, mj, cores, gym_rate) -> None:
+    others = "  ".join(f"{name} {row[f'{name}_steps_per_s']:,.0f}" for name in ("sync", "async", "subproc", "sb3")
+                       if f"{name}_steps_per_s" in row)
+    print(f"N={n:<4} batched {row['vec_steps_per_s']:>11,.0f} steps/s on {row['vec_threads']} threads "
+          f"({100 * row['vec_fraction_of_limit']:.0f} % of bare mj_step × {cores} = {mj * cores:,.0f}; "
+          f"{row['vec_cpu_us_per_step']:.2f} µs CPU per arm-step = {row['vec_cost_vs_mj_step']:.2f} × mj_step)   "
+          f"single gym {gym_rate:,.0f}  {others}", flush=True)
+
+
+def main_vec(argv=None) -> int:
+    """``python -m ptl_mj.bench vec [--envs 1,8,64,256] [--arm-steps K] [--repeats R] [--max-processes P]
+    [--threads T]``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m ptl_mj.bench vec",
+        description="Steps/s of the batched env (ptl_mj.gym.vec) for N arms against a bare compiled mj_step "
+                    "loop × the cores, the single Gymnasium env, Gymnasium's SyncVectorEnv/AsyncVectorEnv and "
+                    "SB3's SubprocVecEnv of it, and the SB3 adapter; interleaved, best of R. Last line: JSON.")
+    parser.add_argument("--envs", default=",".join(map(str, VEC_ENVS)),
+                        help="comma-separated numbers of arms (default 1,8,64,256)")
+    parser.add_argument("--arm-steps", type=int, default=16_000, help="arm-steps per timing (default 16000)")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved repeats; the best is kept (default 3)")
+    parser.add_argument("--max-processes", type=int, default=8,
+                        help="AsyncVectorEnv/SubprocVecEnv (a process per env) only up to this N (default 8)")
+    parser.add_argument("--threads", type=int, default=None, help="the batched env's num_threads (default: the cores)")
+    args = parser.parse_args(argv)
+    try:
+        envs = tuple(int(x) for x in args.envs.split(","))
+    except ValueError:
+        parser.error(f"--envs must be comma-separated integers, got {args.envs!r}")
+    if any(n <= 0 for n in envs) or args.arm_steps <= 0 or args.repeats <= 0 or args.max_processes < 0:
+        parser.error("--envs, --arm-steps and --repeats must be positive, --max-processes >= 0")
+    if args.threads is not None and args.threads <= 0:
+        parser.error("--threads must be positive")
+    result = bench_vec(envs, args.arm_steps, args.repeats, args.max_processes, args.threads)
+    print(json.dumps(result))
+    return 0
