@@ -20,7 +20,7 @@ import numpy as np
 from ptl_mj.baselines import config as configs
 from ptl_mj.commands import command
 from ptl_mj.files import InputError, read_json, read_text, write_json
-from ptl_mj.rundir import CONFIG, read_metrics
+from ptl_mj.rundir import CONFIG, read_metrics, runs_provenance
 
 EVALUATION = "evaluation.json"  # the evaluation episode after training (ptl_mj.baselines.train.EVALUATION)
 EVALUATION_D1 = "evaluation_d1.json"  # python -m ptl_mj.baselines --evaluate RUN: the policy at d = 1
@@ -71,6 +71,7 @@ def summarize(folder, last: int = 10) -> dict:
                if all(m[4] is not None for m in members) else {}),
             "settings": members[0][1]["baselines"],
         }
+    out["provenance"] = runs_provenance(runs)  # the versions and CPU the runs share (each run's provenance.json)
     return out
 
 
