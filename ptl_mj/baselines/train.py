@@ -414,12 +414,29 @@ class _Run:
         return [int(d) for d in self.vec.get_attr("d")]
 
     def checkpoint(self, model, rows) -> None:
-        """SAC's buffer, then ``policy.pt`` (the commit), then ``metrics.csv`` (a copy of its rows)."""
+        """SAC's buffer, then ``policy.pt`` (the commit), then ``metrics.csv`` (a copy of its rows);
+        a network whose weights are no longer finite is never saved: the run diverged."""
+        _check_finite(model, len(rows))
         if self.cfg["baselines"]["algo"] == "sac":
             save_buffer(self.out / BUFFER, model)
         save_checkpoint(self.out / CHECKPOINT, model, self.vec, rows, self.phases(),
                         round(self.wall + time.perf_counter() - self.t_start, 3))
         rundir.write_metrics(self.out / METRICS, rows)
+
+
+def _check_finite(model, episodes: int) -> None:
+    import torch
+
+    for name, value in model.policy.state_dict().items():
+        if value.is_floating_point() and not torch.isfinite(value).all():
+            raise FloatingPointError(f"the agent diverged after {episodes} episode(s): its weights {name} are not "
+                                     "finite (try a smaller learning_rate)")
+
+
+def _diverged(err: ValueError, episodes: int) -> FloatingPointError:
+    """SB3's refusal of a non-finite network output (a distribution's NaN parameters) as a divergence."""
+    return FloatingPointError(f"the agent diverged after {episodes} episode(s): its network's outputs are not "
+                              f"finite (try a smaller learning_rate): {str(err).splitlines()[0].rstrip(':')}")
 
 
 def train(cfg: dict, out, resume: bool = False, force: bool = False, progress: bool = True,
@@ -483,12 +500,16 @@ def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started
         bar = Progress(cfg["steps"], what="step", rate_unit="samples", enabled=progress, start=done * run.repeat)
         recorder = _Recorder(run, rows, checkpoint_every, bar)
         run.t_start = time.perf_counter()
-        if done < total:
-            model.learn(total_timesteps=total - done, callback=recorder.callback, reset_num_timesteps=state is None)
-        run.checkpoint(model, rows)
-        bar.close()
-        wall = run.wall + time.perf_counter() - run.t_start
-        metrics, traj = evaluate(cfg, model, vec, d=run.phases()[0])
+        try:
+            if done < total:
+                model.learn(total_timesteps=total - done, callback=recorder.callback,
+                            reset_num_timesteps=state is None)
+            run.checkpoint(model, rows)
+            bar.close()
+            wall = run.wall + time.perf_counter() - run.t_start
+            metrics, traj = evaluate(cfg, model, vec, d=run.phases()[0])
+        except ValueError as err:  # NaN network outputs (SB3's distributions, the env's action check)
+            raise _diverged(err, len(rows)) from None
         rundir.save_trajectory(out / TRAJECTORY, traj)
         result = {**metrics, "samples": int(model.num_timesteps) * run.repeat, "episodes": len(rows),
                   "train_wall_s": round(wall, 1), "algo": cfg["baselines"]["algo"], "seed": cfg["seed"],
