@@ -158,7 +158,7 @@ def test_muscles_too_weak_to_hold_the_goal_are_named(tmp_path):
     path = _variant(tmp_path, 'dynprm="300', 'dynprm="3')
     path.write_text(path.read_text().replace('dynprm="200', 'dynprm="2'))
     with pytest.raises(suite.ptl_arm.TaskArgumentError,
-                       match=r"goal_joint_angles: the muscles cannot hold the arm at \[0.8\] rad: joint 'elbow' needs"):
+                       match=r"goal_joint_angles: the muscles cannot hold the arm at \[0.8\] rad against gravity: joint .elbow. needs"):
         suite.load(str(path), "reach_stable", task_kwargs={"goal_joint_angles": OWN_GOAL})
 
 

@@ -25,8 +25,8 @@ MODEL = "arm26"
 # rad (r_shoulder_elev, r_elbow_flex). The rest posture: where the arm settles under gravity with every
 # muscle at rest (zero excitation), measured by simulating 40 s from (0, 0.4) (|θ̇| < 1e-5 rad/s).
 STABLE_START = (-0.0565, 0.3951)
-UNSTABLE_START = (1.0, 0.3)  # shoulder raised 57°, elbow nearly straight: gravity accelerates the arm down
-GOAL_JOINT_ANGLES = (0.6, 1.2)  # upper arm raised forward 34°, elbow flexed 69°: hand in front of the chest
+UNSTABLE_START = (0.6, 0.3)  # shoulder raised 34°, elbow nearly straight: gravity accelerates the arm down
+GOAL_JOINT_ANGLES = (0.35, 0.9)  # upper arm raised forward 20°, elbow flexed 52°: hand in front of the body
 
 _E = Evaluation()
 

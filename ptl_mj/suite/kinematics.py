@@ -143,6 +143,13 @@ class SiteKinematics:
                          self._qcount, self._body, flat, out)
         return out.reshape(theta.shape[:-1] + (3,))
 
+    def points(self, theta) -> np.ndarray:
+        """(M + 1, 3): the anchor of each joint coordinate's first joint, then the hand, in m, at
+        ``theta`` (M,) rad: the arm's chain as a polyline."""
+        hand = self.hand_at(np.asarray(theta, float))  # poses the scratch data
+        anchors = self._data.xanchor[[int(self._model.dof_jntid[dofs[0]]) for dofs in self._dof]]
+        return np.vstack([anchors, hand])
+
     def jacobian(self, theta) -> np.ndarray:
         """(3, M): ∂hand/∂θ at ``theta`` (rad)."""
         m, d = self._model, self._data

@@ -25,8 +25,8 @@ from matplotlib.figure import Figure  # no pyplot: no global backend to pick, no
 from ptl_mj import provenance, rundir
 from ptl_mj.files import OutputError, atomic_output, atomic_write, parse_toml, read_text
 from ptl_mj.learn import config as configs
+from ptl_mj.physics import model as models
 from ptl_mj.physics.arm import load_physics
-from ptl_mj.physics.names import MUSCLES
 from ptl_mj.rundir import load_trajectory, read_metrics
 from ptl_mj.suite import ptl_arm
 
@@ -36,7 +36,6 @@ LABELS = {"qnet": "Q-network", "qnet_noise": "Q-network + noise", "ptl": "PTL", 
           "ppo": "PPO", "ppo_phased": "PPO, phased targets", "sac": "SAC", "sac_phased": "SAC, phased targets"}
 COLORS = {"qnet": "tab:gray", "qnet_noise": "tab:orange", "ptl": "tab:blue", "ptl_noise": "tab:red",
           "ppo": "tab:olive", "ppo_phased": "tab:green", "sac": "tab:pink", "sac_phased": "tab:purple"}
-MUSCLE_LABELS = [m.replace("_", " ") for m in MUSCLES]
 
 
 class Run:
@@ -110,11 +109,12 @@ def fig_allowed(groups, out):
     return _save(fig, out / "fig7_allowed_error.png")
 
 
-def fig_excitation(run: Run, out):
+def fig_excitation(run: Run, out, muscles):
+    """Fig. 8: ``muscles`` the model's muscle names."""
     traj = run.trajectory()
     t = traj["t"]
     fig, (ax1, ax2) = _figure(2, 1, figsize=(7, 6), sharex=True)
-    for i, label in enumerate(MUSCLE_LABELS):
+    for i, label in enumerate(m.replace("_", " ") for m in muscles):
         ax1.plot(t[1:], traj["excitation"][1:, i], lw=0.6, label=label)
         ax2.plot(t, traj["tendon_force"][:, i], lw=0.8, label=label)
     ax1.set(ylabel="excitation u (1)", ylim=(0, 1),
@@ -127,10 +127,14 @@ def fig_excitation(run: Run, out):
 
 
 def _arm_points(physics, theta):
-    """Shoulder, elbow and hand (x, z) in m at joint angles ``theta``."""
-    l1 = physics.link_lengths()[0]
-    elbow = np.array([l1 * np.sin(theta[0]), -l1 * np.cos(theta[0])])
-    return np.array([[0.0, 0.0], elbow, physics.hand_at(theta)])
+    """The arm's chain (the paper arm: shoulder, elbow and hand) in the x-z plane, m, at ``theta``."""
+    points = physics.kinematics.points(theta)
+    return points if points.shape[1] == 2 else points[:, [0, 2]]
+
+
+def _xz(hand):
+    """Hand positions in the x-z plane (the paper arm's are already (x, z))."""
+    return hand if hand.shape[-1] == 2 else hand[..., [0, 2]]
 
 
 def fig_motion(physics, run: Run, path, title):
@@ -145,13 +149,15 @@ def fig_motion(physics, run: Run, path, title):
                  lw=1.5, ms=3, label="learned" if k == 0 else None)
         ax1.annotate(f"{t[idx]:.0f} s", p[2], fontsize=7, xytext=(3, -8), textcoords="offset points")
     hand, ref = physics.hand_at(theta), physics.hand_at(precise)
-    ax1.plot(ref[:, 0], ref[:, 1], color="tab:green", lw=0.8, ls="--")
-    ax1.plot(hand[:, 0], hand[:, 1], color="k", lw=0.6)
+    ax1.plot(_xz(ref)[:, 0], _xz(ref)[:, 1], color="tab:green", lw=0.8, ls="--")
+    ax1.plot(_xz(hand)[:, 0], _xz(hand)[:, 1], color="k", lw=0.6)
     ax1.set(aspect="equal", xlabel="x (m)", ylabel="z (m)", title="postures (every 2 s) and hand path")
     ax1.legend(fontsize=8, loc="lower left")
     ax1.grid(alpha=0.3)
-    for j, name in enumerate(("θ1 shoulder", "θ2 elbow")):
-        c = ("tab:blue", "tab:red")[j]
+    names = (("θ1 shoulder", "θ2 elbow") if isinstance(physics, ptl_arm.Physics)
+             else [f"θ{j + 1} {n}" for j, n in enumerate(physics.joint_names())])
+    for j, name in enumerate(names):
+        c = f"C{j}" if len(names) > 2 else ("tab:blue", "tab:red")[j]
         ax2.plot(t, precise[:, j], color=c, ls="--", lw=1, label=f"{name}, precise")
         ax2.plot(t, traj["theta_target"][:, j], color=c, ls=":", lw=0.8, label=f"{name}, target (d = {traj['d']})")
         ax2.plot(t, theta[:, j], color=c, lw=1.2, label=f"{name}, learned")
@@ -186,12 +192,23 @@ def make_figures(paths, out) -> list[Path]:
     groups: dict[str, list[Run]] = {}
     for r in runs:
         groups.setdefault(r.name, []).append(r)
-    physics = load_physics(cls=ptl_arm.Physics)  # the arm's geometry, for postures and hand paths
+    physics = _physics_of(runs)  # the arm's geometry, for postures and hand paths
     try:
         written = _figures(physics, groups, out)
     finally:
         physics.free()
     return written + [write_provenance(runs, out / PROVENANCE)]
+
+
+def _physics_of(runs):
+    """The physics of the runs' model (their configs' ``model``; baselines runs: the paper arm's);
+    runs of different models are an error."""
+    found = sorted({str(r.config.get("model", "arm")) for r in runs})
+    if len(found) > 1:
+        raise ValueError(f"the runs are of different models ({', '.join(found)}): make figures per model")
+    if found[0] == "arm":
+        return load_physics(cls=ptl_arm.Physics)
+    return models.load_physics(found[0], cls=ptl_arm.ModelPhysics)
 
 
 PROVENANCE = "PROVENANCE.md"
@@ -216,7 +233,7 @@ def _figures(physics, groups, out) -> list[Path]:
         written += [fig_error(groups, out), fig_allowed(groups, out)]
         showcase = next((groups[m][0] for m in ("ptl_noise", "ptl", "qnet_noise", "qnet") + BASELINES[::-1]
                          if m in groups), None)
-        written.append(fig_excitation(showcase, out))
+        written.append(fig_excitation(showcase, out, physics.muscle_names()))
         written.append(fig_motion(physics, showcase, out / "fig9_postures.png",
                                   f"Fig. 9: final iteration of {showcase.path.name}"))
     for name, fig_no in (("p2p_stable", 10), ("p2p_unstable", 11)):
