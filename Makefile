@@ -2,7 +2,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup lock run test bench paper figures videos
+.PHONY: setup lock run test bench paper figures videos docs
 setup:
 	bash scripts/setup.sh
 
@@ -12,7 +12,7 @@ setup:
 TORCH_LINKS ?= /opt/wheels
 lock:
 	$(PY) -m pip install -q "uv>=0.9"
-	$(VENV)/bin/uv pip compile pyproject.toml requirements/torch-cpu.in --extra test --extra ray --extra gym \
+	$(VENV)/bin/uv pip compile pyproject.toml requirements/torch-cpu.in --extra test --extra ray --extra gym --extra docs \
 	    --generate-hashes --find-links $(TORCH_LINKS) --python-version 3.11 --python-platform x86_64-manylinux_2_28 \
 	    --no-header -q -o requirements/lock.txt
 
@@ -23,6 +23,12 @@ run: setup
 
 test: setup
 	$(PY) -m pytest
+
+# The documentation site (mkdocs.yml, docs/): built into site/; --strict turns warnings
+# (a broken link or anchor, a docstring mkdocstrings cannot read) into errors.
+docs: setup
+	$(PY) scripts/env_table.py
+	$(VENV)/bin/mkdocs build --strict --site-dir site
 
 bench: setup
 	$(PY) -m ptl_mj.bench step

@@ -50,4 +50,4 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   rm -f "$log"
   echo "$want" > "$stamp"
 fi
-"$py" -c "import ptl_mj.physics.arm, opensim, torch, ray.tune, optuna, gymnasium, stable_baselines3, hypothesis" || { echo "setup: install failed" >&2; exit 1; }
+"$py" -c "import ptl_mj.physics.arm, opensim, torch, ray.tune, optuna, gymnasium, stable_baselines3, hypothesis, mkdocs" || { echo "setup: install failed" >&2; exit 1; }
