@@ -17,6 +17,10 @@ line is JSON ``{"steps_per_s": ..., "steps_per_s_median": ..., "cpu_steps_per_s"
 same tendons (made by editing the MjSpec), measured interleaved in one run; the last line is
 JSON ``{"muscle_us": ..., "motor_us": ..., "ratio": ...}``.
 
+``step`` and ``train`` take ``--model arm|arm26|PATH`` (default ``arm``, the paper arm): the same
+measurement on OpenSim's Arm26 or an MJCF of one's own (``train``: the config's method, network
+and state on that model's ``[task]`` defaults).
+
 ``env``: µs per ``env.step`` of the ``ptl_arm`` ``reach_stable`` task (default noise; one control
 step is one physics step) and per bare ``mj_step`` on that environment's own model and data
 (muscle callbacks installed), interleaved in one run; the last line is JSON
@@ -45,9 +49,22 @@ from ptl_mj.physics import actuation
 from ptl_mj.physics.arm import callbacks_suspended, load_physics, model_path
 
 
-def motor_model() -> mujoco.MjModel:
-    """The arm with each muscle replaced by a plain motor on its tendon."""
-    spec = mujoco.MjSpec.from_file(str(model_path()))
+CONTROL = (0.3, 0.1, 0.2, 0.1)  # the timed excitations, repeated over the muscles
+
+
+def _load(model: str = "arm"):
+    """The physics of ``model`` (``"arm"``: the paper arm)."""
+    from ptl_mj.physics import model as models
+
+    return load_physics() if model == "arm" else models.load_physics(model)
+
+
+def motor_model(model: str = "arm") -> mujoco.MjModel:
+    """The arm (``model``: ``"arm"``, ``"arm26"`` or an MJCF path) with each muscle replaced by a
+    plain motor on its tendon."""
+    from ptl_mj.physics import model as models
+
+    spec = mujoco.MjSpec.from_file(str(model_path() if model == "arm" else models.resolve(model)))
     for actuator in spec.actuators:
         actuator.set_to_motor()
         actuator.actdim = 0
@@ -63,14 +80,14 @@ def _time_steps(model, data, steps: int, ctrl: np.ndarray) -> float:
     return (time.perf_counter() - start) / steps * 1e6
 
 
-def bench_step(steps: int, repeats: int, python_callbacks: bool = False) -> dict:
-    physics = load_physics()
+def bench_step(steps: int, repeats: int, python_callbacks: bool = False, model: str = "arm") -> dict:
+    physics = _load(model)
     muscle_m, muscle_d = physics.model.ptr, physics.data.ptr
-    motor_m = motor_model()  # compiling reinstalls the default callbacks
+    motor_m = motor_model(model)  # compiling reinstalls the default callbacks
     if python_callbacks:
         actuation.install(python=True)
     motor_d = mujoco.MjData(motor_m)
-    ctrl = np.array([0.3, 0.1, 0.2, 0.1])
+    ctrl = np.resize(np.array(CONTROL), muscle_m.nu)
     _time_steps(muscle_m, muscle_d, 200, ctrl)  # warm up (JIT, caches)
     _time_steps(motor_m, motor_d, 200, ctrl)
     muscle, motor = [], []
@@ -161,7 +178,7 @@ def step_breakdown(learner, motor, rounds: int = 3) -> dict:
         return _us_per(lambda: episode.physics_steps(model, data, controls), len(controls))
 
     def network(params):
-        work, q_next, evaluation = np.zeros_like(up.work), np.zeros(8), np.full(8, 0.05)
+        work, q_next, evaluation = np.zeros_like(up.work), np.zeros(up.outputs), np.full(up.outputs, 0.05)
         return (_us_per(lambda: forward_each(params, up.layout, states, work, up.code), len(states)),
                 _us_per(lambda: td_steps(params, up.layout, states, evaluation, up.gamma, up.lr, up.code,
                                          work, q_next), len(states) - 1))
@@ -176,7 +193,7 @@ def step_breakdown(learner, motor, rounds: int = 3) -> dict:
         states = np.stack([state_vector(a, w, g, gv, learner.scales) for a, w, g, gv in
                            zip(ep.theta, ep.theta_dot, ep.target, ep.target_velocity)])
         controls = np.zeros((T, physics.model.nu))
-        controls[:, physics.ids.muscles] = excitation[1:]
+        controls[:, physics.model_ids.muscles] = excitation[1:]
         out["mujoco_step"].append(physics_steps(physics.reset, physics.model.ptr, physics.data.ptr, controls))
         out["motor_step"].append(physics_steps(lambda: mujoco.mj_resetData(motor, motor_data), motor, motor_data,
                                                controls))
@@ -195,12 +212,25 @@ def _torch_update_us(learner, n: int = 300) -> float:
 
     net, rng = copy.deepcopy(learner.net), np.random.default_rng(0)
     s, s1 = rng.normal(size=(2, len(learner.scales))) * 0.5
-    e = np.full(8, 0.05)
+    e = np.full(learner.update.outputs, 0.05)
     td_update(net, s, s1, e)
     return _us_per(lambda: [td_update(net, s, s1, e) for _ in range(n)], n)
 
 
-def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise") -> dict:
+def model_config(config: str, model: str) -> dict:
+    """``config`` (a bundled name or path) on ``model``: its method, seed, network and state, with
+    ``model``'s task defaults (for ``"arm"`` or the config's own model: the config unchanged)."""
+    from ptl_mj.learn import config as configs
+
+    cfg = configs.load(config)
+    if model == cfg.get("model", "arm"):
+        return cfg
+    raw = {"method": cfg["method"], "seed": cfg["seed"], "iterations": cfg["iterations"], "model": model,
+           "task": {"name": cfg["task"]["name"]}, "qnet": cfg["qnet"], "state": cfg["state"]}
+    return configs.validate(raw, source=f"{config} on {model}", name=f"{cfg['name']}-{Path(model).stem}")
+
+
+def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise", model: str = "arm") -> dict:
     """Learner steps per second on ``config``, ``repeats`` training runs of ``steps`` steps each
     (whole iterations of T steps, at least one) after a warm-up run that compiles everything:
     best and median of the wall-clock rate, and the best per second of the thread's CPU time
@@ -216,13 +246,13 @@ def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise") -> dict
     from ptl_mj.learn import train
     from ptl_mj.learn.learner import Learner
 
-    cfg = copy.deepcopy(configs.load(config))
+    cfg = copy.deepcopy(model_config(config, model))
     T = configs.steps(cfg)
     cfg["iterations"] = max(1, round(steps / T))
     cfg = configs.validate(cfg, name=cfg["name"])
     n = cfg["iterations"] * T
     warm = configs.validate({**cfg, "iterations": 1, "task": {**cfg["task"], "duration": 0.1}}, name="warm-up")
-    motor = motor_model()
+    motor = motor_model(cfg.get("model", "arm"))
     learner = Learner(cfg)
     rates, cpu_rates, parts = [], [], []
     try:
@@ -356,8 +386,8 @@ def _loaded(what: str, load, name):
 
 def _run_step(args) -> dict:
     _positive(steps=args.steps, repeats=args.repeats)
-    result = bench_step(args.steps, args.repeats, args.python_callbacks)
-    print(f"muscle arm: {result['muscle_us']:.2f} us/step   motor arm: {result['motor_us']:.2f} us/step   "
+    result = bench_step(args.steps, args.repeats, args.python_callbacks, args.model)
+    print(f"{args.model}: muscle arm: {result['muscle_us']:.2f} us/step   motor arm: {result['motor_us']:.2f} us/step   "
           f"ratio: {result['ratio']:.2f}")
     return result
 
@@ -375,12 +405,14 @@ def _run_train(args) -> dict:
 
     _positive(steps=args.steps, repeats=args.repeats, runs=args.runs, threads=args.threads)
     _loaded("config", configs.load, args.config)
+    _loaded("model", lambda m: model_config(args.config, m), args.model)
     if args.runs is not None:
         result = bench_runs(args.runs, args.steps, args.threads, args.config)
         print(f"batched: {result['batched_steps_per_s']:,.0f} steps/s   sequential: "
               f"{result['sequential_steps_per_s']:,.0f} steps/s   speedup: {result['speedup']:.2f}")
         return result
-    result = bench_train(args.steps, args.repeats, args.config)
+    result = bench_train(args.steps, args.repeats, args.config, args.model)
+    result["model"] = args.model
     print(breakdown_table(result))
     print(f"learner: {result['steps_per_s']:,.0f} steps/s best, {result['steps_per_s_median']:,.0f} median "
           f"of {result['repeats']}, {result['cpu_steps_per_s']:,.0f} per CPU second (the compiled loop "
@@ -406,6 +438,7 @@ def _args_step(p) -> None:
     p.add_argument("--repeats", type=int, default=5, help="interleaved repeats; the best is kept (default 5)")
     p.add_argument("--python-callbacks", action="store_true", help="time the Python fallback callbacks instead of "
                    "the C ones")
+    p.add_argument("--model", default="arm", help="arm (the paper arm, default), arm26, or an MJCF path")
 
 
 def _args_env(p) -> None:
@@ -418,6 +451,7 @@ def _args_train(p) -> None:
                    "whole iterations (default 200000: 20 iterations of T = 10,000)")
     p.add_argument("--repeats", type=int, default=5, help="timed runs; best and median are reported (default 5)")
     p.add_argument("--config", default="ptl_noise", help="config to time (default ptl_noise)")
+    p.add_argument("--model", default="arm", help="the model to train it on: arm (default), arm26, or an MJCF path")
     p.add_argument("--runs", type=int, help="time RUNS runs trained together (batched, on --threads threads) "
                    "against one after another")
     p.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="threads for --runs (default: the CPU "
