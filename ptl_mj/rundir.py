@@ -196,7 +196,8 @@ def read_metrics(path) -> list[dict]:
     rows = []
     for line, row in enumerate(reader, start=2):
         if None in row or any(v is None for v in row.values()):
-            raise InputError(f"{path}, line {line}: the row has {len(row) - (None in row)} fields, "
+            fields = sum(v is not None for k, v in row.items() if k is not None) + len(row.get(None, ()))
+            raise InputError(f"{path}, line {line}: the row has {fields} fields, "
                              f"the header {len(reader.fieldnames)}")
         try:
             rows.append({k: float(v) for k, v in row.items()})

@@ -125,7 +125,9 @@ def test_figures_name_a_truncated_or_bad_metrics_file_and_an_unusable_out(tmp_pa
     good = (run / "metrics.csv").read_text()
     (run / "metrics.csv").write_text(good[:-20])  # cut inside the last row
     assert figures.main([str(run), "--out", str(tmp_path / "figs")]) == 2
-    assert f"{run / 'metrics.csv'}, line 3" in one_error_line(capsys.readouterr().err)
+    err = one_error_line(capsys.readouterr().err)
+    fields = len(good[:-20].splitlines()[2].split(","))  # the truncated row's real count, not the padded one
+    assert f"{run / 'metrics.csv'}, line 3: the row has {fields} fields, the header 9" in err
     (run / "metrics.csv").write_text(good.replace(good.splitlines()[1].split(",")[2], "abc", 1))
     assert figures.main([str(run), "--out", str(tmp_path / "figs")]) == 2
     assert f"{run / 'metrics.csv'}, line 2: allowed_error = 'abc'" in one_error_line(capsys.readouterr().err)
