@@ -97,3 +97,13 @@ def describe(rec: dict | None) -> str:
     where = f" @ {commit[:10]}{' (dirty)' if git.get('dirty') else ''}" if commit else ""
     deps = ", ".join(f"{k} {v[k]}" for k in PACKAGES[1:] if v.get(k))
     return f"ptl-mj {v.get('ptl-mj')}{where}; Python {v['python']}, {deps}; {cpu['model']} ({cpu['simd']})"
+
+
+def builds(named_records) -> str:
+    """Markdown lines naming each distinct build (:func:`describe`) and the results it produced,
+    from ``(name, record)`` pairs; a later build that resumed a run (``resumed_by``) is not split out."""
+    by_build: dict[str, list[str]] = {}
+    for name, rec in named_records:
+        rec = {k: v for k, v in rec.items() if k != "resumed_by"}
+        by_build.setdefault(describe(rec), []).append(name)
+    return "\n".join(f"- {build}: {', '.join(sorted(names))}" for build, names in by_build.items())

@@ -12,7 +12,7 @@ change of behaviour tested (``tests/test_results.py``). A longer run can only be
 statistically, over seeds (README, "Reproducibility").
 
 :data:`SUBSET` is what ``python -m ptl_mj.verify`` retrains by default: the four methods' seed
-0 of ``results/paper``, :data:`DEFAULT_ITERATIONS` iterations each (about a minute on one core).
+0 of ``results/paper``, :data:`DEFAULT_ITERATIONS` iterations each (about a minute for the four).
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@ Each EXPERIMENT_DIR is an experiment's output (``results/paper``, ``results/stud
 run directories named ``<cell>-seed<s>``. For every cell (a method under one reading) this
 writes, from the last iteration of each seed's ``metrics.csv``:
 
-- ``table.md``: mean and final hand error (median [min, max] over seeds), d, the number of seeds;
+- ``table.md``: mean and final hand error (median [min, max] over seeds), d, the number of seeds,
+  and what produced the runs (:func:`ptl_mj.provenance.builds`);
 - ``cells.png``: the mean hand error of every cell, each seed a dot;
 - ``d.png``: the phase d against the iteration for every phased cell (median over seeds);
 - ``analysis.json``: :func:`ptl_mj.study.analysis.analyse` of each cell's seed-0 trajectory,
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ptl_mj import files, rundir
+from ptl_mj import files, provenance, rundir
 from ptl_mj.commands import command
 from ptl_mj.study import analysis
 
@@ -170,6 +171,8 @@ def main(argv=None) -> int:
     groups = cells(args.experiments)
     table = summarise(groups)
     text, pngs = markdown(table), draw(table)
+    text += "\nProduced by:\n\n" + provenance.builds(
+        (run.name, rundir.read_provenance(run)) for runs in groups.values() for run in runs) + "\n"
     measures = measured(groups, args.experiments)
     try:
         args.out.mkdir(parents=True, exist_ok=True)

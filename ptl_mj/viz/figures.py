@@ -217,12 +217,8 @@ PROVENANCE = "PROVENANCE.md"
 def write_provenance(runs, path: Path) -> Path:
     """``path``: what produced the runs behind the figures (:mod:`ptl_mj.provenance`), one line per
     distinct build, with the runs it made."""
-    builds: dict[str, list[str]] = {}
-    for r in runs:
-        rec = {k: v for k, v in rundir.read_provenance(r.path).items() if k != "resumed_by"}
-        builds.setdefault(provenance.describe(rec), []).append(r.path.name)
-    lines = ["# What produced these figures", ""]
-    lines += [f"- {build}: {', '.join(sorted(names))}" for build, names in builds.items()]
+    lines = ["# What produced these figures", "",
+             provenance.builds((r.path.name, rundir.read_provenance(r.path)) for r in runs)]
     atomic_write(path, "\n".join(lines) + "\n")
     return path
 
