@@ -122,7 +122,7 @@ def bench_env(steps: int, repeats: int) -> dict:
     if round(env.control_timestep() / physics.timestep()) != 1:
         raise RuntimeError("ptl_arm's control step is no longer one physics step; env_step_us is not comparable")
     model, data = physics.model.ptr, physics.data.ptr
-    action = np.array([0.3, 0.1, 0.2, 0.1])
+    action = np.resize(np.array(CONTROL), env.task.muscles)
     _time_env_steps(env, 200, action)  # warm up (JIT, caches)
     env.reset()
     _time_steps(model, data, 200, action)

@@ -12,22 +12,23 @@ file                contents
 ``.lock``           the lock of the process writing the run (:class:`RunLock`); holds its PID
 ==================  ==========================================================================
 
-Trajectory arrays, indexed by control step t = 0..T (t = 0 the start):
+Trajectory arrays, indexed by control step t = 0..T (t = 0 the start), for N muscles and M joints:
 
 =================  =========  =====  =================================================================
 key                shape      units  meaning
 =================  =========  =====  =================================================================
 ``t``              (T+1,)     s      time
-``theta``          (T+1, 2)   rad    actual joint angles θ_R (noise-free)
-``theta_target``   (T+1, 2)   rad    the phased target θ_T (eq. 13)
-``theta_precise``  (T+1, 2)   rad    the precise trajectory θ
-``excitation``     (T+1, 4)   1      excitation applied in the step ending at t (after execution
+``theta``          (T+1, M)   rad    actual joint angles θ_R (noise-free)
+``theta_target``   (T+1, M)   rad    the phased target θ_T (eq. 13)
+``theta_precise``  (T+1, M)   rad    the precise trajectory θ
+``excitation``     (T+1, N)   1      excitation applied in the step ending at t (after execution
                                      noise; row 0 is the initial excitation)
-``activation``     (T+1, 4)   1      activations ā
-``tendon_force``   (T+1, 4)   N      tendon forces F^T
+``activation``     (T+1, N)   1      activations ā
+``tendon_force``   (T+1, N)   N      tendon forces F^T
 ``d``              ()         steps  the forgetting factor the episode ran with
 ``task``           ()         -      task name, e.g. ``"reach_stable"``
 ``iteration``      ()         -      optional: the training iteration the episode is (1..K)
+``model``          ()         -      optional: the model, when not the paper arm (``"arm26"``, an MJCF path)
 =================  =========  =====  =================================================================
 
 Every write is atomic (:func:`ptl_mj.files.atomic_write`). A checkpoint holds only tensors,

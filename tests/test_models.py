@@ -231,3 +231,73 @@ def test_a_trained_run_renders_with_every_muscle(tmp_path, model, monkeypatch):
         low = view.draw(traj["theta"][0], traj["theta_target"][0], np.zeros(n))
         high = view.draw(traj["theta"][0], traj["theta_target"][0], np.ones(n))
         assert (low != high).any()  # every tendon coloured by its activation
+
+
+# -- the source: nothing above the model layer knows the paper arm's muscles or their count
+
+PACKAGE = ROOT / "ptl_mj"
+MODEL_LAYER = {"physics/names.py", "physics/arm.py"}  # the paper arm's names and its eq. 9 geometry
+# modules for the paper arm alone, elsewhere in the package:
+PAPER_ARM_ONLY = {"gym/vec.py"}  # the batched Gymnasium env: the paper arm only, for now
+
+
+def _sources():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).as_posix()
+        if rel not in MODEL_LAYER:
+            yield rel, path
+
+
+def _code_strings(tree):
+    """String constants that are not docstrings."""
+    import ast
+
+    docstrings = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                docstrings.add(id(first.value))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings:
+            yield node
+
+
+def test_no_code_names_a_muscle_of_a_bundled_model():
+    import ast
+
+    muscles = set()
+    for model in ("arm", "arm26"):
+        physics = load_physics(model)
+        try:
+            muscles |= set(physics.muscle_names())
+        finally:
+            physics.free()
+    found = []
+    for rel, path in _sources():
+        for node in _code_strings(ast.parse(path.read_text())):
+            found += [f"{rel}:{node.lineno}: {name}" for name in muscles
+                      if re.search(rf"\b{re.escape(name)}\b", node.value)]
+    assert not found, "muscle names outside the model files:\n" + "\n".join(found)
+
+
+def test_no_code_sizes_an_array_by_the_paper_arms_counts():
+    """No literal 4 (muscles), 8 (outputs) or 2 (joints) as an array size, shape or loop count."""
+    import ast
+
+    makers = {"zeros", "ones", "empty", "full", "repeat", "resize"}
+    found = []
+    for rel, path in _sources():
+        if rel in PAPER_ARM_ONLY:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.Call):
+                continue
+            name = getattr(node.func, "attr", getattr(node.func, "id", ""))
+            args = node.args[:1] if name in makers | {"reshape"} else node.args if name == "range" else []
+            for arg in args:
+                values = arg.elts if isinstance(arg, ast.Tuple) else [arg]
+                if any(isinstance(v, ast.Constant) and v.value in (4, 8) for v in values) or \
+                        (name == "range" and any(isinstance(v, ast.Constant) and v.value == 2 for v in values)):
+                    found.append(f"{rel}:{node.lineno}: {ast.unparse(node)}")
+    assert not found, "literal counts:\n" + "\n".join(found)

@@ -22,8 +22,9 @@ class OpenLoop:
 
     def __init__(self, level=LEVEL, ramp: float = 6.0, timestep: float = 0.001):
         self.level = np.asarray(level, float)
-        if self.level.shape != (4,) or not ((self.level >= 0) & (self.level <= 1)).all():
-            raise ValueError(f"level needs 4 excitations in [0, 1], got {list(level)}")
+        if self.level.shape != (len(MUSCLES),) or not ((self.level >= 0) & (self.level <= 1)).all():
+            raise ValueError(f"level needs {len(MUSCLES)} excitations in [0, 1] (the paper arm's muscles), "
+                             f"got {list(level)}")
         if not ramp > 0:
             raise ValueError(f"ramp must be > 0 s, got {ramp}")
         self.ramp, self.timestep, self._k = float(ramp), float(timestep), 0

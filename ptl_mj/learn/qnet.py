@@ -27,7 +27,8 @@ import numpy as np
 import torch
 
 ACTIVATIONS = ("tanh", "relu", "sigmoid")
-KINDS = ("improved", "conventional")  # the paper's Q-network (eq. 18, 22), or the one it improves on (§3.1.2)
+KINDS = ("improved", "conventional")
+ACTIONS_PER_MUSCLE = 2  # increase, decrease: outputs 2i and 2i + 1  # the paper's Q-network (eq. 18, 22), or the one it improves on (§3.1.2)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -298,7 +299,7 @@ def conventional_td_step(params, lay, state, next_state, evaluation, chosen, gam
     q_at, target = forward_pair(params, lay, state, next_state, work, code, q_next)
     for m in range(q_next.shape[0] // 2):
         best = max(q_next[2 * m], q_next[2 * m + 1])
-        for a in range(2):
+        for a in range(ACTIONS_PER_MUSCLE):
             i = 2 * m + a
             work[target + i] = evaluation[i] + gamma * best if chosen[m] == a else work[q_at + i]
     return backward_update(params, lay, work, lr, code)

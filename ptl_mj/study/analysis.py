@@ -47,16 +47,17 @@ def correlation_lag(actual: np.ndarray, reference: np.ndarray, dt: float, max_la
 
 def analyse(trajectory: dict, hand_at, max_lag: float = 1.0) -> dict:
     """The measures above for a trajectory dict (:func:`ptl_mj.rundir.load_trajectory`);
-    ``hand_at(theta)`` maps joint angles (..., 2) to the hand (x, z) in m."""
+    ``hand_at(theta)`` maps joint angles (..., M) to the hand position in m."""
     t, actual, precise = trajectory["t"], trajectory["theta"], trajectory["theta_precise"]
     target = trajectory.get("theta_target", precise)
     dt = float(t[1] - t[0])
     phased = int(trajectory.get("d", 1)) > 1
-    out = {"lag_s": [shift_lag(actual[:, j], precise[:, j], dt, max_lag) for j in range(2)],
-           "target_lag_s": ([correlation_lag(actual[:, j], target[:, j], dt, max_lag) for j in range(2)]
+    joints = range(actual.shape[1])
+    out = {"lag_s": [shift_lag(actual[:, j], precise[:, j], dt, max_lag) for j in joints],
+           "target_lag_s": ([correlation_lag(actual[:, j], target[:, j], dt, max_lag) for j in joints]
                             if phased else None),
-           "signed_error_rad": [float((actual[1:, j] - precise[1:, j]).mean()) for j in range(2)],
-           "final_bias_rad": [float(actual[-1, j] - precise[-1, j]) for j in range(2)]}
+           "signed_error_rad": [float((actual[1:, j] - precise[1:, j]).mean()) for j in joints],
+           "final_bias_rad": [float(actual[-1, j] - precise[-1, j]) for j in joints]}
     error = np.linalg.norm(hand_at(actual) - hand_at(precise), axis=-1) * 100
     seconds = int(np.ceil(t[-1] - 1e-9))
     out["hand_error_cm_per_s"] = [float(error[1:][(t[1:] > s) & (t[1:] <= s + 1)].mean()) for s in range(seconds)]

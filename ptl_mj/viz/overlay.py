@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from ptl_mj.physics.names import MUSCLES
 from ptl_mj.viz.scene import activation_rgb
 
-_SHORT = {"shoulder_flexor": "SF", "shoulder_extensor": "SE", "elbow_flexor": "EF", "elbow_extensor": "EE"}
+_SHORT = dict(zip(MUSCLES, ("SF", "SE", "EF", "EE")))  # the paper arm's muscles in two letters
 
 
 def _short(name: str) -> str:

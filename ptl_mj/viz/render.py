@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from ptl_mj.files import atomic_output
+from ptl_mj.physics import names
 from ptl_mj.progress import Progress
 from ptl_mj.viz import gl, presets, video
 from ptl_mj.viz.sources import load_source
@@ -46,8 +47,8 @@ class Motion:
     error_deg: np.ndarray  # (T+1, M) θ_T − θ in degrees
     hand_error_cm: np.ndarray  # (T+1,) hand to the target posture's hand
     path_error_cm: np.ndarray  # (T+1,) hand to the precise trajectory's hand
-    muscles: tuple[str, ...] = ("shoulder_flexor", "shoulder_extensor", "elbow_flexor", "elbow_extensor")
-    joints: tuple[str, ...] = ("shoulder", "elbow")  # the model's names (the defaults: the paper arm's)
+    muscles: tuple[str, ...] = names.MUSCLES  # the model's names (the defaults: the paper arm's)
+    joints: tuple[str, ...] = (names.SHOULDER, "elbow")  # the paper arm's coordinates: shoulder, elbow (two hinges)
 
     @classmethod
     def from_trajectory(cls, traj: dict, label: str, hand_at, muscles=None, joints=None) -> "Motion":
