@@ -301,3 +301,19 @@ def test_no_code_sizes_an_array_by_the_paper_arms_counts():
                         (name == "range" and any(isinstance(v, ast.Constant) and v.value == 2 for v in values)):
                     found.append(f"{rel}:{node.lineno}: {ast.unparse(node)}")
     assert not found, "literal counts:\n" + "\n".join(found)
+
+
+def test_arm26_gymnasium_env_renders_arm26(monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "osmesa"))
+    import gymnasium
+
+    import ptl_mj.gym  # noqa: F401
+
+    env = gymnasium.make("ptl_mj/Arm26ReachStable-v0", duration=0.01, render_mode="rgb_array", width=96, height=64)
+    try:
+        env.reset(seed=0)
+        frame = env.render()
+        assert frame.shape == (64, 96, 3)
+        assert env.unwrapped._view.physics.muscle_names() == env.unwrapped.physics.muscle_names()
+    finally:
+        env.close()

@@ -7,6 +7,10 @@
 gives the batched :class:`ptl_mj.gym.vec.ReachVectorEnv` (every arm stepped in one compiled call);
 ``ptl_mj.gym.sb3.ReachSB3VecEnv`` is the same for Stable-Baselines3.
 
+OpenSim's Arm26 (six muscles, :mod:`ptl_mj.suite.arm26`): ``ptl_mj/Arm26ReachStable-v0`` and
+``ptl_mj/Arm26ReachUnstable-v0``; any Thelen-muscle MJCF: ``gymnasium.make("ptl_mj/ReachStable-v0",
+model="path/to/arm.xml", goal_joint_angles=[...])``.
+
 Or, without importing first, ``gymnasium.make("ptl_mj.gym:ptl_mj/ReachStable-v0")`` (Gymnasium's
 ``module:id`` form imports the module). Every keyword goes to :class:`ReachEnv`, and what it does
 not take to the task. Needs the ``gym`` extra (``pip install 'ptl-mj[gym]'``).

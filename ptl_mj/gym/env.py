@@ -286,7 +286,7 @@ class ReachEnv(gymnasium.Env):
 
             h, w = self._render_size
             self._view = ArmView(presets.from_dict({"camera": self._camera, "width": w, "height": h},
-                                                   name="gym"), h, w)
+                                                   name="gym"), h, w, model=self.model)
             _RENDERING.add(self)
         episode, t = self.task.episode, self.task.step_count
         return self._view.draw(episode.theta[t], episode.target[t], self._activation,

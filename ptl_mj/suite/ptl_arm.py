@@ -207,12 +207,12 @@ class Physics(arm.Physics):
     def show_target(self, theta) -> None:
         """Pose the translucent ghost arm at joint angles ``theta`` (rad)."""
         m, d = self.model.ptr, self.data.ptr
-        l1, _ = self.link_lengths()
         upper, fore = m.body_mocapid[m.body(names.TARGET_UPPER_ARM).id], m.body_mocapid[m.body(names.TARGET_FOREARM).id]
         a1, a12 = theta[0], theta[0] + theta[1]
         d.mocap_quat[upper] = (math.cos(a1 / 2), 0.0, -math.sin(a1 / 2), 0.0)  # about −y, as the hinges
         d.mocap_quat[fore] = (math.cos(a12 / 2), 0.0, -math.sin(a12 / 2), 0.0)
-        d.mocap_pos[fore] = (l1 * math.sin(a1), 0.0, -l1 * math.cos(a1))
+        elbow = self.kinematics.elbow_at(theta)  # (x, z)
+        d.mocap_pos[fore] = (elbow[0], 0.0, elbow[1])
 
 
 class ModelPhysics(model.Physics):
@@ -291,10 +291,12 @@ def holding_activations(physics, theta):
     """The least effort that holds the arm at rest at ``theta`` (rad) against gravity, as static
     optimisation finds it: (activations a (N,), torque shortfall (M,) in N·m, gravity torque (M,)).
 
-    Each muscle's tendon force is linear in activation between its static equilibria at a_min and
+    Each muscle's tendon force is linear in activation through its static equilibria at a_min and
     at 1 (the fiber shortens as it pulls); the joints' torques Σ_i r_ij·F_i(a_i) must meet gravity's
     (``qfrc_bias − qfrc_passive`` at rest) for every joint at once (bounded least squares, then
-    minimum Σa² among the solutions). Computed on a scratch ``MjData``."""
+    minimum Σa² among the solutions). Activations range over [0, 1], the line extended below a_min:
+    the pull of a muscle at rest where nothing can oppose it (the paper arm's shoulder flexor at
+    θ1 = 0, where the extensor has no lever) is not a failure to hold. Computed on a scratch ``MjData``."""
     import mujoco
     from scipy import optimize
 
@@ -320,6 +322,7 @@ def holding_activations(physics, theta):
                        for k, i in enumerate(ids.muscles)])
     gain = (f_high - f_low) / (1.0 - low)  # F_i(a) = f_low + gain·(a − a_min)
     A, b = r.T * gain, need - r.T @ (f_low - gain * low)
+    low = np.zeros_like(low)
     fit = optimize.lsq_linear(A, b, bounds=(low, np.ones_like(low)), method="bvls", tol=1e-12)
     a = fit.x
     if np.abs(A @ a - b).max() <= 1e-6:  # feasible: the least effort among the solutions
