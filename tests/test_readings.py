@@ -1,4 +1,4 @@
-"""The paper's open readings (SPEC §9): each option does what it says, and bad ones are refused."""
+"""The paper's open readings (docs/method.md#readings): each option does what it says, and bad ones are refused."""
 
 import numpy as np
 import pytest
