@@ -28,7 +28,7 @@ test: setup
 # (a broken link or anchor, a docstring mkdocstrings cannot read) into errors.
 docs: setup
 	$(PY) scripts/env_table.py
-	$(VENV)/bin/mkdocs build --strict --site-dir site
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
 
 bench: setup
 	$(PY) -m ptl_mj.bench step
