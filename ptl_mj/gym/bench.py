@@ -9,6 +9,7 @@ of ``repeats`` is kept, each rate counted in the process's CPU time. The last li
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import gymnasium
@@ -193,6 +194,7 @@ def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_proc
     finally:
         single.close()
         bare_env.physics.free()
+    result["load_average"] = round(os.getloadavg()[0], 2)  # the other processes' share of the cores
     result["mj_step_steps_per_s"] = round(max(bare_rates), 1)
     result["limit_steps_per_s"] = round(max(bare_rates) * cores, 1)
     result["gym_steps_per_s"] = round(max(single_rates), 1)

@@ -389,33 +389,31 @@ class _Helpers:
     :func:`_work`): each waits for the next step, then calls the kernel without the GIL."""
 
     def __init__(self, count: int, control, bounds, args: tuple):
-        self._cond = threading.Condition()
-        self._step, self._stop = 0, False
-        self._threads = [threading.Thread(target=self._loop, args=((control, bounds, k + 1, False, *args),),
-                                          name=f"ptl_mj-vec-{k + 1}", daemon=True) for k in range(count)]
+        self._stop = False
+        self._go = [threading.Lock() for _ in range(count)]  # held while its thread is to wait
+        for go in self._go:
+            go.acquire()
+        self._threads = [threading.Thread(target=self._loop, args=(go, (control, bounds, k + 1, False, *args)),
+                                          name=f"ptl_mj-vec-{k + 1}", daemon=True) for k, go in enumerate(self._go)]
         for thread in self._threads:
             thread.start()
 
-    def _loop(self, args) -> None:
-        seen = 0
+    def _loop(self, go, args) -> None:
         while True:
-            with self._cond:
-                while self._step == seen and not self._stop:
-                    self._cond.wait()
-                if self._stop:
-                    return
-                seen = self._step
+            go.acquire()
+            if self._stop:
+                return
             _work(*args)
 
     def wake(self) -> None:
-        with self._cond:
-            self._step += 1
-            self._cond.notify_all()
+        """Release each waiting thread (one still busy with the last step joins this one when done)."""
+        for go in self._go:
+            if go.locked():
+                go.release()
 
     def stop(self) -> None:
-        with self._cond:
-            self._stop = True
-            self._cond.notify_all()
+        self._stop = True
+        self.wake()
         for thread in self._threads:
             thread.join()
 
@@ -571,6 +569,9 @@ class ReachVectorEnv(VectorEnv):
         self._status = np.zeros(n, dtype=np.int64)
         self._d = np.array([env.d for env in self.envs], dtype=np.int64)
         self._everyone = np.ones(n, dtype=bool)  # (never written)
+        self._every = self._everyone.view()
+        self._every.flags.writeable = False
+        self._all_active = False
         self.last_final_infos: dict[int, dict] = {}  # SAME_STEP: sub-env → its info at its last step
         self._all_started = self._any_done = False
         self._started = np.zeros(n, dtype=bool)  # reset at least once
@@ -663,21 +664,21 @@ class ReachVectorEnv(VectorEnv):
             if self.autoreset_mode == AutoresetMode.NEXT_STEP:
                 autoreset = self._done.copy()
         active = self._everyone if autoreset is None else ~autoreset
-        u = self._check_actions(actions, active)
+        self._check_actions(actions, active)
         infos: dict[str, Any] = {}
         if autoreset is not None:
             for i in np.flatnonzero(autoreset):
                 infos = self._reset_one(int(i), infos)
             self._reward[autoreset] = 0.0
             self._truncated[autoreset] = False
-        ended = self._run(active, u)
+        ended = self._run(active)
         self._synced = False
         if not ended and autoreset is None:  # the common step: no episode begins or ends
             self._any_done = False
-            infos = {"tracking_error": self._tracking.copy(), "hand_error": self._hand.copy(),
-                     "evaluation": self._evaluation.copy(), "d": self._d.copy()}
-            for key in ("tracking_error", "hand_error", "evaluation", "d"):
-                infos["_" + key] = self._everyone.copy()
+            every = self._every  # the all-True masks: one read-only array
+            infos = {"tracking_error": self._tracking.copy(), "_tracking_error": every,
+                     "hand_error": self._hand.copy(), "_hand_error": every,
+                     "evaluation": self._evaluation.copy(), "_evaluation": every, "d": self._d.copy(), "_d": every}
             return (self._obs.copy(), self._reward.copy(), np.zeros(self.num_envs, dtype=bool),
                     self._truncated.copy(), infos)
         return self._step_ends(active, infos)
@@ -800,28 +801,28 @@ class ReachVectorEnv(VectorEnv):
         if self.closed:
             raise RuntimeError("this vector env is closed")
 
-    def _check_actions(self, actions, active) -> np.ndarray:
+    def _check_actions(self, actions, active) -> None:
+        """Check ``actions`` and copy them into the buffer the threads read (float64, exactly)."""
         a = np.asarray(actions)
-        shape = (self.num_envs, *self.single_action_space.shape)
+        if a.shape != self._u.shape:
+            raise ValueError(f"actions must have shape {self._u.shape} (one row of {self._u.shape[1]} excitations "
+                             f"per arm), got {a.shape}")
         if a.dtype.kind not in "biuf":
             raise ValueError(f"actions must be real excitations, got {a.dtype} values")
-        if a.shape != shape:
-            raise ValueError(f"actions must have shape {shape} (one row of {shape[1]} excitations per arm), "
-                             f"got {a.shape}")
-        if a.dtype != np.float32:  # float32 (Box's dtype) is widened exactly in the kernel
-            a = a.astype(np.float64)
-        a = np.ascontiguousarray(a)
-        bad = np.isnan(a).any(axis=1) & active
-        if bad.any():
-            row = int(np.flatnonzero(bad)[0])
-            more = f" (and {int(bad.sum()) - 1} other rows)" if bad.sum() > 1 else ""
-            raise ValueError(f"actions row {row} (sub-env {row}) contains NaN{more}: {a[row].tolist()}")
-        return a
+        np.copyto(self._u, a)
+        if np.isnan(self._u).any():
+            bad = np.isnan(self._u).any(axis=1) & active
+            if bad.any():
+                row = int(np.flatnonzero(bad)[0])
+                more = f" (and {int(bad.sum()) - 1} other rows)" if bad.sum() > 1 else ""
+                raise ValueError(f"actions row {row} (sub-env {row}) contains NaN{more}: {a[row].tolist()}")
 
-    def _run(self, active, u) -> int:
-        """Step the active arms; returns how many episodes ended (truncated or faulted)."""
-        np.copyto(self._u, u)  # the threads read the step's inputs from buffers that outlive it
-        np.copyto(self._active, active)
+    def _run(self, active) -> int:
+        """Step the active arms (their actions in ``_u``); returns how many episodes ended
+        (truncated or faulted). The threads read the step's inputs from buffers that outlive it."""
+        if active is not self._everyone or not self._all_active:
+            np.copyto(self._active, active)
+            self._all_active = active is self._everyone
         with SIMULATION_LOCK.shared(), timers_off():
             _begin(self._control, self._bounds)
             if self._helpers is not None:
