@@ -34,6 +34,7 @@ import numpy as np
 from ptl_mj.physics.actuation import tendon_forces_at
 from ptl_mj.suite.evaluation import evaluate, evaluate_directed  # noqa: F401 (evaluate: re-exported)
 from ptl_mj.suite.kinematics import call_model_data as _call  # noqa: F401 (re-exported)
+from ptl_mj.suite.kinematics import libmujoco
 from ptl_mj.learn.qnet import choose, conventional_td_step, increment, td_step
 
 OK, MUSCLE_ERROR, NOT_FINITE, MUJOCO_WARNING = 0, 1, 2, 3
@@ -41,14 +42,7 @@ PHYSICS, LEARNER = 1, 2  # the parts of a step that :meth:`CompiledEpisode.run` 
 ALL = PHYSICS | LEARNER
 
 
-@functools.cache
-def _libmujoco() -> ctypes.CDLL:
-    """The ``libmujoco`` the bindings load (looked up on first use, not at import)."""
-    here = Path(mujoco.__file__).parent
-    candidates = sorted(here.glob("libmujoco.so*")) + sorted(here.glob("libmujoco*.dylib"))
-    if not candidates:
-        raise RuntimeError(f"libmujoco not found next to the mujoco package in {here}")
-    return ctypes.CDLL(str(candidates[0]))
+_libmujoco = libmujoco  # the ``libmujoco`` the bindings load (:func:`ptl_mj.suite.kinematics.libmujoco`)
 
 
 @functools.cache

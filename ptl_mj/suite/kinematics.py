@@ -9,7 +9,10 @@ the paper arm, 3 (world x, y, z) for any other model.
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
+from pathlib import Path
 
 import mujoco
 import numba
@@ -183,9 +186,15 @@ class SiteKinematics:
         return theta
 
 
+@functools.cache
+def libmujoco() -> ctypes.CDLL:
+    """The ``libmujoco`` the bindings load (looked up on first use, not at import)."""
+    here = Path(mujoco.__file__).parent
+    candidates = sorted(here.glob("libmujoco.so*")) + sorted(here.glob("libmujoco*.dylib"))
+    if not candidates:
+        raise RuntimeError(f"libmujoco not found next to the mujoco package in {here}")
+    return ctypes.CDLL(str(candidates[0]))
+
+
 def _libmujoco_address(name: str) -> int:
-    import ctypes
-
-    from ptl_mj.learn.episode import _libmujoco
-
-    return ctypes.cast(getattr(_libmujoco(), name), ctypes.c_void_p).value
+    return ctypes.cast(getattr(libmujoco(), name), ctypes.c_void_p).value

@@ -19,7 +19,7 @@ from dm_control.utils import containers
 from ptl_mj.physics import model as models
 from ptl_mj.suite.evaluation import Evaluation
 from ptl_mj.suite.ptl_arm import (DURATION, EXECUTION_NOISE, PHASE_FACTOR, SENSOR_NOISE, ModelPhysics,
-                                  TaskArgumentError, make_environment)
+                                  TaskArgumentError, joint_angles_argument, make_environment)
 
 SUITE = containers.TaggedTasks()
 _E = Evaluation()
@@ -69,8 +69,6 @@ def _make(kw, required_start):
     def begin(physics):
         if _unset(start):
             return np.clip(np.zeros(len(physics.joint_names())), *physics.joint_range().T)
-        from ptl_mj.suite.ptl_arm import _joint_angles
-
-        return _joint_angles(physics, "start", start)
+        return joint_angles_argument(physics, "start", start)
 
     return make_environment(load, begin, kw)

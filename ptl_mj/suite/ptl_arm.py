@@ -346,7 +346,7 @@ def check_can_hold(physics, theta) -> None:
                              f"{abs(shortfall[j]):.3g} N·m short (all joints held at once)")
 
 
-def _joint_angles(physics, key, value) -> np.ndarray:
+def joint_angles_argument(physics, key, value) -> np.ndarray:
     """``value`` as the model's M joint angles (rad) within range, else a :class:`TaskArgumentError` on ``key``."""
     joints = len(physics.joint_names())
     try:
@@ -364,7 +364,7 @@ def _resolve_goal(physics, goal, goal_joint_angles, default_goal=GOAL) -> np.nda
     if goal_joint_angles is not None:
         if goal is not None and goal is not default_goal:
             raise TypeError("give either goal (hand position, m) or goal_joint_angles (rad), not both")
-        return _joint_angles(physics, "goal_joint_angles", goal_joint_angles)
+        return joint_angles_argument(physics, "goal_joint_angles", goal_joint_angles)
     size = physics.hand_size
     try:
         hand = np.asarray(default_goal if goal is None else goal, float)
