@@ -78,3 +78,48 @@ def test_no_page_outside_the_nav():
     missing = [p for p in pages if f": {p}" not in nav]
     assert not missing, f"pages missing from mkdocs.yml's nav: {missing}"
 
+
+
+def _anchors(page: Path) -> set[str]:
+    """The anchors of a Markdown page as the site builds them: explicit ``{#id}`` attributes, and
+    headings slugified as Python-Markdown's toc extension does."""
+    import re
+    import unicodedata
+
+    out = set()
+    for line in page.read_text(encoding="utf-8").splitlines():
+        heading = re.match(r"^#{1,6}\s+(.*?)\s*$", line)
+        if not heading:
+            continue
+        text = heading.group(1)
+        explicit = re.search(r"\{#([\w-]+)\}\s*$", text)
+        if explicit:
+            out.add(explicit.group(1))
+            continue
+        slug = unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode("ascii")
+        slug = re.sub(r"[^\w\s-]", "", slug).strip().lower()
+        out.add(re.sub(r"[-\s]+", "-", slug))
+    return out
+
+
+def test_references_to_the_docs_resolve():
+    """Every ``docs/<page>.md#<anchor>`` named in the code, the tests, the configs or the README names a
+    page and an anchor that exist (the pages' own links are checked by the strict build)."""
+    import re
+
+    pattern = re.compile(r"docs/([\w/.-]+?\.md)(?:#([\w-]+))?")
+    sources = [ROOT / "README.md", *ROOT.glob("train/**/*.toml"), *ROOT.glob("ptl_mj/**/*.py"),
+               *ROOT.glob("tests/*.py"), *ROOT.glob("scripts/*")]
+    broken = []
+    for source in sources:
+        if not source.is_file():
+            continue
+        for n, line in enumerate(source.read_text(encoding="utf-8").splitlines(), 1):
+            for page, anchor in pattern.findall(line):
+                where = f"{source.relative_to(ROOT)}:{n}: docs/{page}" + (f"#{anchor}" if anchor else "")
+                target = ROOT / "docs" / page
+                if not target.is_file():
+                    broken.append(f"{where} (no such page)")
+                elif anchor and anchor not in _anchors(target):
+                    broken.append(f"{where} (no such anchor)")
+    assert not broken, "\n".join(broken)
