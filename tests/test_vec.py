@@ -115,6 +115,15 @@ def test_same_step_unstable_hand_reward_symmetric_actions():
     envs.close()
 
 
+def test_action_repeat_is_the_baselines_wrapper_over_each_arm():
+    from ptl_mj.baselines.train import ActionRepeat
+
+    envs = make(3, action_repeat=3, num_threads=2)  # 40 = 13 × 3 + 1: the last step is one step
+    ref = SyncVectorEnv([lambda: ActionRepeat(ReachEnv(**KW), 3) for _ in range(3)])
+    assert run_both(envs, ref, 2 * 15) == 6
+    envs.close()
+
+
 def test_evaluation_reward_and_disabled_autoreset_with_a_reset_mask():
     envs = make(2, reward="evaluation", initial_d=8, autoreset_mode="disabled")
     ref = reference(2, reward="evaluation", initial_d=8, autoreset_mode=AutoresetMode.DISABLED)
@@ -174,6 +183,8 @@ def test_bad_input_is_named():
         make(2, num_threads=3)
     with pytest.raises(ValueError, match="num_threads must be a positive integer"):
         make(2, num_threads=0)
+    with pytest.raises(ValueError, match="action_repeat must be a positive integer"):
+        make(2, action_repeat=0)
     with pytest.raises(ValueError, match="more than the .* cores"):
         make(64, num_threads=vec.available_cores() + 1)
     with pytest.raises(ValueError, match="autoreset_mode must be one of"):

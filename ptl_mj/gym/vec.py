@@ -68,7 +68,7 @@ _A_MIN = DYNPRM_FIELDS.index("minimum_activation")
  _THETA_DOT, _BAND_LOW, _BAND_HIGH, _SENSOR, _EXECUTION, _ACTIONS) = range(18)
 _ADDRESSES = 18
 # entries of the integer configuration
-(_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2) = range(12)
+(_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2, _REPEAT) = range(13)
 
 
 # -- compiled helpers
@@ -369,8 +369,19 @@ def _work(control, bounds, block, lead, yield_fn, active, conf, table, fparams, 
             if i >= end:
                 break
             if active[i]:
-                _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr,
-                          offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status)
+                repeat = conf[_REPEAT]
+                total = 0.0
+                for _ in range(repeat):  # action_repeat: the same action, the rewards summed from 0.0
+                    _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr,
+                              offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation,
+                              status)
+                    if status[i] != OK:
+                        break
+                    total += reward[i]
+                    if truncated[i]:
+                        break
+                if repeat > 1:
+                    reward[i] = total
                 if truncated[i] or status[i] != OK:
                     _fetch_add(base + 8 * _ENDED, 1)
             _fetch_add(base + 8 * _DONE, 1)
@@ -481,7 +492,9 @@ class ReachVectorEnv(VectorEnv):
     num_threads=None, autoreset_mode="next_step", **kwargs)``: every keyword of ``ReachEnv`` (reward,
     symmetric_actions, render_mode, …, and every task keyword) applies to each sub-env; ``random=s``
     (an int) gives sub-env i ``random=s + i``. ``num_threads`` (default: the cores available, at most
-    ``num_envs``) threads step contiguous blocks of arms. ``envs`` lists the sub-envs (read their
+    ``num_envs``) threads step contiguous blocks of arms. ``action_repeat=k`` holds each action for
+    k steps inside the kernel (fewer at the episode's end), the reward their sum and the rest the
+    last step's: ``ptl_mj.baselines.train.ActionRepeat`` over each arm, bit for bit. ``envs`` lists the sub-envs (read their
     ``d``, ``task``; call ``set_phase``), kept in step with the batch when read through
     :meth:`call`, :meth:`get_attr` and :meth:`set_attr`.
     """
@@ -490,8 +503,9 @@ class ReachVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int, task: str = "reach_stable", *, num_threads: int | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_mode: str | None = None,
-                 **kwargs: Any):
+                 action_repeat: int = 1, **kwargs: Any):
         self.num_envs = _positive_int("num_envs", num_envs)
+        self.action_repeat = _positive_int("action_repeat", action_repeat)
         self.num_threads = _check_threads(num_threads, self.num_envs)
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = dict(self.metadata, autoreset_mode=self.autoreset_mode)
@@ -539,11 +553,12 @@ class ReachVectorEnv(VectorEnv):
             raise RuntimeError("the arm's joint angles do not match the task's")
         step1, step2 = mj_step_addresses()
         warnings = d.warning.number
-        self._conf = np.zeros(12, dtype=np.int64)
-        self._conf[[_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2]] = (
+        self._conf = np.zeros(13, dtype=np.int64)
+        self._conf[[_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2,
+                    _REPEAT]] = (
             self._steps, m.nq, m.nv, m.nu, m.na, m.nuserdata, warnings.shape[0],
             warnings.strides[0] // warnings.itemsize, first.symmetric_actions, REWARDS.index(first.reward_name),
-            step1, step2)
+            step1, step2, self.action_repeat)
         e = first.task.evaluation
         v = first.task.execution_noise.v if first.task.execution_noise else 0.0
         self._fparams = np.array([e.p, e.m, e.k, e.e0, e.kappa, v, *first._links], dtype=np.float64)
