@@ -111,9 +111,11 @@ def _bullets(doc: str) -> dict[str, str]:
 
 
 def _markdown(text: str) -> str:
-    """Docstring text as table-cell Markdown: Sphinx roles and RST literals as code, no pipes."""
+    """Docstring text as table-cell Markdown: Sphinx roles and RST literals as code (a full ``ptl_mj``
+    name links to the API reference), no pipes."""
     text = re.sub(r":\w+:`~?([^`]+)`", r"`\1`", text)
     text = text.replace("``", "`")
+    text = re.sub(r"`(ptl_mj(?:\.\w+)+)`", r"[`\1`][\1]", text)  # to the API reference (checked by --strict)
     text = re.sub(r";? or$", "", text.strip())
     return text.replace("|", "\\|")
 
