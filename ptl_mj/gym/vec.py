@@ -41,7 +41,6 @@ import threading
 import weakref
 from typing import Any
 
-import gymnasium
 import numba
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -51,8 +50,7 @@ from numba import carray, types
 from numba.core.extending import intrinsic
 
 from ptl_mj.gym.env import OBSERVATION_SLICES, REWARDS, ReachEnv
-from ptl_mj.learn.episode import (MUJOCO_WARNING, MUSCLE_ERROR, NOT_FINITE, OK, _call, mj_step_addresses,
-                                  timers_off)
+from ptl_mj.learn.episode import MUJOCO_WARNING, MUSCLE_ERROR, NOT_FINITE, OK, mj_step_addresses, timers_off
 from ptl_mj.physics import actuation
 from ptl_mj.physics.actuation import tendon_forces_at
 from ptl_mj.physics.arm import SIMULATION_LOCK
@@ -79,6 +77,19 @@ def _f64(typingctx, address):
         return builder.inttoptr(args[0], ir.PointerType(ir.DoubleType()))
 
     return types.CPointer(types.float64)(types.int64), codegen
+
+
+@intrinsic
+def _call(typingctx, fn, m, d):
+    """Call ``void fn(const mjModel*, mjData*)`` given integer addresses (``mj_step1``/``mj_step2``)."""
+    def codegen(context, builder, signature, args):
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
+        builder.call(builder.inttoptr(args[0], fnty.as_pointer()),
+                     [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
+        return context.get_dummy_value()
+
+    return types.void(types.int64, types.int64, types.int64), codegen
 
 
 @intrinsic
