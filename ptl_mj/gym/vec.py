@@ -505,9 +505,9 @@ class ReachVectorEnv(VectorEnv):
     (an int) gives sub-env i ``random=s + i``. ``num_threads`` (default: the cores available, at most
     ``num_envs``) threads step contiguous blocks of arms. ``action_repeat=k`` holds each action for
     k steps inside the kernel (fewer at the episode's end), the reward their sum and the rest the
-    last step's: ``ptl_mj.baselines.train.ActionRepeat`` over each arm, bit for bit. ``envs`` lists the sub-envs (read their
-    ``d``, ``task``; call ``set_phase``), kept in step with the batch when read through
-    :meth:`call`, :meth:`get_attr` and :meth:`set_attr`.
+    last step's: ``ptl_mj.baselines.train.ActionRepeat`` over each arm, bit for bit. ``envs`` lists
+    the sub-envs (read their ``d``, ``task``; call ``set_phase``), kept in step with the batch when
+    read through :meth:`call`, :meth:`get_attr` and :meth:`set_attr`.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -527,22 +527,23 @@ class ReachVectorEnv(VectorEnv):
                 raise ValueError(f"random must be an int seed (sub-env i gets seed + i) or None for "
                                  f"num_envs > 1, got {random!r}")
         self.envs: list[ReachEnv] = []
+        self._helpers = None
         try:
             for i in range(self.num_envs):
                 seed = random + i if isinstance(random, (int, np.integer)) and not isinstance(random, bool) else random
                 self.envs.append(ReachEnv(task, render_mode=render_mode, random=seed, **kwargs))
+            first = self.envs[0]
+            for env in self.envs[1:]:
+                _share_model(env, first.physics)
+            self.single_observation_space = first.observation_space
+            self.single_action_space = first.action_space
+            self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+            self.action_space = batch_space(self.single_action_space, self.num_envs)
+            self._setup(first)
         except BaseException:
             for env in self.envs:
                 env.close()
             raise
-        first = self.envs[0]
-        for env in self.envs[1:]:
-            _share_model(env, first.physics)
-        self.single_observation_space = first.observation_space
-        self.single_action_space = first.action_space
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._setup(first)
         self.closed = False
 
     # -- construction
@@ -555,10 +556,14 @@ class ReachVectorEnv(VectorEnv):
         if self.single_action_space.shape != (nm,):
             raise RuntimeError(f"the sub-env's action space {self.single_action_space.shape} is not one "
                                f"excitation per muscle ({nm})")
-        # θ_j as Physics.joint_angles sums them: the shoulder alone, the elbow's two halves
-        qadr, dadr = ids.qpos.astype(np.int64), ids.dof.astype(np.int64)
-        self._qgroups = np.array([[qadr[0], -1], [qadr[1], qadr[2]]], dtype=np.int64)
-        self._dgroups = np.array([[dadr[0], -1], [dadr[1], dadr[2]]], dtype=np.int64)
+        # θ_j as Physics.joint_angles sums them, in order: the joints of each coordinate (the paper
+        # arm: the shoulder alone, the elbow's two halves)
+        coordinates = physics.model_ids
+        width = max(len(a) for a in coordinates.qpos)
+        self._qgroups = np.full((len(coordinates.qpos), width), -1, dtype=np.int64)
+        self._dgroups = np.full_like(self._qgroups, -1)
+        for j, (q, v) in enumerate(zip(coordinates.qpos, coordinates.dof)):
+            self._qgroups[j, :len(q)], self._dgroups[j, :len(v)] = q, v
         nj = self._qgroups.shape[0]
         if first.task.start.shape != (nj,):
             raise RuntimeError("the arm's joint angles do not match the task's")
