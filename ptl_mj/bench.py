@@ -17,9 +17,10 @@ line is JSON ``{"steps_per_s": ..., "steps_per_s_median": ..., "cpu_steps_per_s"
 same tendons (made by editing the MjSpec), measured interleaved in one run; the last line is
 JSON ``{"muscle_us": ..., "motor_us": ..., "ratio": ...}``.
 
-``step`` and ``train`` take ``--model arm|arm26|PATH`` (default ``arm``, the paper arm): the same
-measurement on OpenSim's Arm26 or an MJCF of one's own (``train``: the config's method, network
-and state on that model's ``[task]`` defaults).
+``step`` and ``train`` take ``--model arm|arm26|PATH`` (``step``: default ``arm``, the paper arm;
+``train``: default the config's model): the same measurement on OpenSim's Arm26 or an MJCF of
+one's own (``train``: the config's method, network and state on that model's ``[task]`` defaults;
+a model of one's own needs a config that gives its goal).
 
 ``env``: µs per ``env.step`` of the ``ptl_arm`` ``reach_stable`` task (default noise; one control
 step is one physics step) and per bare ``mj_step`` on that environment's own model and data
@@ -217,20 +218,20 @@ def _torch_update_us(learner, n: int = 300) -> float:
     return _us_per(lambda: [td_update(net, s, s1, e) for _ in range(n)], n)
 
 
-def model_config(config: str, model: str) -> dict:
+def model_config(config: str, model: str | None) -> dict:
     """``config`` (a bundled name or path) on ``model``: its method, seed, network and state, with
-    ``model``'s task defaults (for ``"arm"`` or the config's own model: the config unchanged)."""
+    ``model``'s task defaults (None or the config's own model: the config unchanged)."""
     from ptl_mj.learn import config as configs
 
     cfg = configs.load(config)
-    if model == cfg.get("model", "arm"):
+    if model is None or model == cfg.get("model", "arm"):
         return cfg
     raw = {"method": cfg["method"], "seed": cfg["seed"], "iterations": cfg["iterations"], "model": model,
            "task": {"name": cfg["task"]["name"]}, "qnet": cfg["qnet"], "state": cfg["state"]}
     return configs.validate(raw, source=f"{config} on {model}", name=f"{cfg['name']}-{Path(model).stem}")
 
 
-def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise", model: str = "arm") -> dict:
+def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise", model: str | None = None) -> dict:
     """Learner steps per second on ``config``, ``repeats`` training runs of ``steps`` steps each
     (whole iterations of T steps, at least one) after a warm-up run that compiles everything:
     best and median of the wall-clock rate, and the best per second of the thread's CPU time
@@ -412,7 +413,7 @@ def _run_train(args) -> dict:
               f"{result['sequential_steps_per_s']:,.0f} steps/s   speedup: {result['speedup']:.2f}")
         return result
     result = bench_train(args.steps, args.repeats, args.config, args.model)
-    result["model"] = args.model
+    result["model"] = args.model or configs.load(args.config).get("model", "arm")
     print(breakdown_table(result))
     print(f"learner: {result['steps_per_s']:,.0f} steps/s best, {result['steps_per_s_median']:,.0f} median "
           f"of {result['repeats']}, {result['cpu_steps_per_s']:,.0f} per CPU second (the compiled loop "
@@ -451,7 +452,7 @@ def _args_train(p) -> None:
                    "whole iterations (default 200000: 20 iterations of T = 10,000)")
     p.add_argument("--repeats", type=int, default=5, help="timed runs; best and median are reported (default 5)")
     p.add_argument("--config", default="ptl_noise", help="config to time (default ptl_noise)")
-    p.add_argument("--model", default="arm", help="the model to train it on: arm (default), arm26, or an MJCF path")
+    p.add_argument("--model", help="the model to train it on: arm, arm26, or an MJCF path (default: the config's)")
     p.add_argument("--runs", type=int, help="time RUNS runs trained together (batched, on --threads threads) "
                    "against one after another")
     p.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="threads for --runs (default: the CPU "
