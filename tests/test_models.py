@@ -16,6 +16,7 @@ from ptl_mj.learn import config as configs
 from ptl_mj.learn import learner, train
 from ptl_mj.physics import load_physics
 from ptl_mj.rundir import load_trajectory
+from ptl_mj.suite.rollout import record_episode
 
 ROOT = Path(__file__).resolve().parents[1]
 OWN = ROOT / "tests" / "data" / "one_joint_three_muscles.xml"
@@ -317,3 +318,22 @@ def test_arm26_gymnasium_env_renders_arm26(monkeypatch):
         assert env.unwrapped._view.physics.muscle_names() == env.unwrapped.physics.muscle_names()
     finally:
         env.close()
+
+
+# -- CMC
+
+@pytest.mark.parametrize("model", ["arm26", str(OWN)])
+def test_cmc_tracks_any_models_reach(model):
+    from ptl_mj.control import cmc
+
+    extra = {"goal_joint_angles": tuple(OWN_GOAL)} if model == str(OWN) else {}
+    env = cmc.make_env("reach_stable", duration=0.3, model=model, **extra)
+    try:
+        metrics, traj, summary = cmc.run_episode(env, task_name="reach_stable", model=model)
+        n = len(env.physics.muscle_names())
+        record_episode(env, lambda time_step: np.zeros(n))
+        resting = env.task.episode_metrics()["mean_joint_error_rad"]
+    finally:
+        env.physics.free()
+    assert traj["excitation"].shape == (301, n) and traj["model"] == model and summary["steps"] == 300
+    assert metrics["mean_joint_error_rad"] < 0.5 * resting  # it follows the reach that the resting arm misses
