@@ -234,8 +234,10 @@ def main_vec(argv=None) -> int:
         parser.error(f"--envs must be comma-separated integers, got {args.envs!r}")
     if any(n <= 0 for n in envs) or args.arm_steps <= 0 or args.repeats <= 0 or args.max_processes < 0:
         parser.error("--envs, --arm-steps and --repeats must be positive, --max-processes >= 0")
-    if args.threads is not None and args.threads <= 0:
-        parser.error("--threads must be positive")
+    from ptl_mj.gym.vec import available_cores
+
+    if args.threads is not None and not 0 < args.threads <= available_cores():
+        parser.error(f"--threads must lie in [1, {available_cores()}] (the cores this process may use)")
     result = bench_vec(envs, args.arm_steps, args.repeats, args.max_processes, args.threads)
     print(json.dumps(result))
     return 0
