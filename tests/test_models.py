@@ -337,3 +337,13 @@ def test_cmc_tracks_any_models_reach(model):
         env.physics.free()
     assert traj["excitation"].shape == (301, n) and traj["model"] == model and summary["steps"] == 300
     assert metrics["mean_joint_error_rad"] < 0.5 * resting  # it follows the reach that the resting arm misses
+
+
+def test_the_paper_arms_named_coordinates_are_its_models():
+    from ptl_mj.physics import names
+
+    physics = load_physics()
+    try:
+        assert physics.joint_names() == names.COORDINATES and physics.muscle_names() == names.MUSCLES
+    finally:
+        physics.free()

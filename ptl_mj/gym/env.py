@@ -21,6 +21,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ptl_mj import suite
+from ptl_mj.physics import names
 from ptl_mj.suite import kinematics, ptl_arm
 from ptl_mj.suite.ptl_arm import TaskArgumentError
 
@@ -44,7 +45,7 @@ def observation_slices(muscles: int, joints: int) -> dict[str, slice]:
     return out
 
 
-_PAPER_ARM = (4, 2)  # the paper arm's muscles and joints (models/arm.xml), the layout of the constants below
+_PAPER_ARM = (len(names.MUSCLES), len(names.COORDINATES))  # the paper arm's muscles and joints: the constants below
 OBSERVATION_SLICES = observation_slices(*_PAPER_ARM)  # the paper arm's; ReachEnv.observation_slices any model's
 OBSERVATION_SIZE = max(s.stop for s in OBSERVATION_SLICES.values())
 _RENDERING = weakref.WeakSet()  # environments holding a GL renderer, closed at exit (see _close_renderers)

@@ -9,6 +9,7 @@ MUSCLES = ("shoulder_flexor", "shoulder_extensor", "elbow_flexor", "elbow_extens
 SHOULDER = "shoulder"  # hinge, θ1
 ELBOW_UPPER, ELBOW_LOWER = "elbow_upper", "elbow_lower"  # the elbow's two hinges, θ2 = q_upper + q_lower
 JOINTS = (SHOULDER, ELBOW_UPPER, ELBOW_LOWER)  # qpos/qvel order of ArmIds.qpos / ArmIds.dof
+COORDINATES = (SHOULDER, "elbow")  # the joint coordinates θ1, θ2 (Physics.joint_names(): θ2 the elbow hinges' sum)
 ELBOW_BISECTOR = "elbow_bisector"  # the light link between the two elbow hinges
 
 HAND = "hand"  # site at the hand

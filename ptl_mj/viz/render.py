@@ -48,7 +48,7 @@ class Motion:
     hand_error_cm: np.ndarray  # (T+1,) hand to the target posture's hand
     path_error_cm: np.ndarray  # (T+1,) hand to the precise trajectory's hand
     muscles: tuple[str, ...] = names.MUSCLES  # the model's names (the defaults: the paper arm's)
-    joints: tuple[str, ...] = (names.SHOULDER, "elbow")  # the paper arm's coordinates: shoulder, elbow (two hinges)
+    joints: tuple[str, ...] = names.COORDINATES
 
     @classmethod
     def from_trajectory(cls, traj: dict, label: str, hand_at, muscles=None, joints=None) -> "Motion":
