@@ -2,7 +2,6 @@ site_name: ptl-mj
 site_description: Phased target learning (Zhou et al. 2019) for Thelen-muscle arms in MuJoCo
 docs_dir: docs
 site_dir: site
-strict: true
 
 theme:
   name: material
