@@ -124,6 +124,22 @@ def test_action_repeat_is_the_baselines_wrapper_over_each_arm():
     envs.close()
 
 
+@pytest.mark.parametrize("reward", ["tracking", "hand"])
+def test_arm26_its_six_muscles_batched(reward):
+    """OpenSim's Arm26 (six muscles, its own directions and hand): the batch equals its single env."""
+    kw = dict(duration=0.03, model="arm26", reward=reward, execution_noise=1e-3)
+    envs = gymnasium.make_vec("ptl_mj/Arm26ReachStable-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                              **{k: v for k, v in kw.items() if k != "model"})
+    assert envs.single_action_space.shape == (6,)
+    ref = SyncVectorEnv([lambda: ReachEnv("reach_stable", **kw) for _ in range(2)])
+    rng = np.random.default_rng(0)
+    assert_same(envs.reset(seed=1), ref.reset(seed=1))
+    for k in range(2 * 31):
+        a = rng.random((2, 6), dtype=np.float32)
+        assert_same(envs.step(a), ref.step(a), f"step {k}")
+    envs.close()
+
+
 def test_evaluation_reward_and_disabled_autoreset_with_a_reset_mask():
     envs = make(2, reward="evaluation", initial_d=8, autoreset_mode="disabled")
     ref = reference(2, reward="evaluation", initial_d=8, autoreset_mode=AutoresetMode.DISABLED)

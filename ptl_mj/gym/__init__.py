@@ -34,6 +34,7 @@ ARM26_IDS = {"ptl_mj/Arm26ReachStable-v0": "reach_stable", "ptl_mj/Arm26ReachUns
 
 for _id, _task in ARM26_IDS.items():
     if _id not in registry:
-        register(id=_id, entry_point="ptl_mj.gym.env:ReachEnv", kwargs={"task": _task, "model": "arm26"})
+        register(id=_id, entry_point="ptl_mj.gym.env:ReachEnv", vector_entry_point="ptl_mj.gym.vec:ReachVectorEnv",
+                 kwargs={"task": _task, "model": "arm26"})
 
 __all__ = ["ARM26_IDS", "IDS", "OBSERVATION_SIZE", "OBSERVATION_SLICES", "REWARDS", "ReachEnv"]

@@ -35,14 +35,17 @@ from ptl_mj.gym.vec import ReachVectorEnv
 INFOS = ("final", "all")
 
 
-def _task_of(env_id: str) -> str:
-    from ptl_mj.gym import IDS
+def _task_of(env_id: str) -> tuple[str, dict]:
+    """(task, the id's own keywords) of a ``ptl_mj/...`` id, or a task name alone."""
+    from ptl_mj.gym import ARM26_IDS, IDS
 
     if env_id in IDS:
-        return IDS[env_id]
+        return IDS[env_id], {}
+    if env_id in ARM26_IDS:
+        return ARM26_IDS[env_id], {"model": "arm26"}
     if env_id in IDS.values():
-        return env_id
-    raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(IDS)}")
+        return env_id, {}
+    raise ValueError(f"unknown env id {env_id!r}; known: {', '.join([*IDS, *ARM26_IDS])} or a task name")
 
 
 class ReachSB3VecEnv(VecEnv):
@@ -56,7 +59,8 @@ class ReachSB3VecEnv(VecEnv):
             raise ValueError(f"infos must be one of {', '.join(map(repr, INFOS))}, got {infos!r}")
         if "autoreset_mode" in kwargs:
             raise TypeError("autoreset_mode is fixed: SB3 resets a finished env within the same step")
-        self.venv = ReachVectorEnv(num_envs, _task_of(env_id), autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
+        task, own = _task_of(env_id)
+        self.venv = ReachVectorEnv(num_envs, task, autoreset_mode=AutoresetMode.SAME_STEP, **{**own, **kwargs})
         self._all_infos = infos == "all"
         self._actions: np.ndarray | None = None
         super().__init__(self.venv.num_envs, self.venv.single_observation_space, self.venv.single_action_space)

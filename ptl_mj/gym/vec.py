@@ -49,13 +49,13 @@ from llvmlite import ir
 from numba import carray, types
 from numba.core.extending import intrinsic
 
-from ptl_mj.gym.env import OBSERVATION_SLICES, REWARDS, ReachEnv
+from ptl_mj.gym.env import REWARDS, ReachEnv
 from ptl_mj.learn.episode import MUJOCO_WARNING, MUSCLE_ERROR, NOT_FINITE, OK, mj_step_addresses, timers_off
 from ptl_mj.physics import actuation
 from ptl_mj.physics.actuation import tendon_forces_at
 from ptl_mj.physics.arm import SIMULATION_LOCK
 from ptl_mj.physics.muscle import DYNPRM_FIELDS
-from ptl_mj.suite.evaluation import evaluate
+from ptl_mj.suite.evaluation import evaluate_directed, paper_arm_directions
 
 FAULTS = {MUSCLE_ERROR: "muscle_state", NOT_FINITE: "not_finite", MUJOCO_WARNING: "mujoco_warning"}
 _OBS_KEYS = ("joint_angles", "joint_velocities", "target", "target_velocity", "error", "activation",
@@ -66,7 +66,8 @@ _A_MIN = DYNPRM_FIELDS.index("minimum_activation")
  _THETA_DOT, _BAND_LOW, _BAND_HIGH, _SENSOR, _EXECUTION, _ACTIONS) = range(18)
 _ADDRESSES = 18
 # entries of the integer configuration
-(_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2, _REPEAT) = range(13)
+(_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2, _REPEAT,
+ _TWO_LINK) = range(14)
 
 
 # -- compiled helpers
@@ -200,7 +201,7 @@ def hand_distance(l1, l2, a1, a2, b1, b2):
 
 
 @numba.njit(cache=True, nogil=True)
-def _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr, offsets,
+def _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, directions, dyntype, dynprm, biasprm, actadr, offsets,
               actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status):
     """One ``ReachEnv.step`` of arm i, from its address row ``table[i]``; see the module doc."""
     steps, nq, nv, nu, na = conf[_STEPS], conf[_NQ], conf[_NV], conf[_NU], conf[_NA]
@@ -267,7 +268,7 @@ def _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynpr
         angle_err[j] = min(max(theta[t, j], band_low[t, j]), band_high[t, j]) - theta[t, j]
         velocity_err[j] = target_velocity[t, j] - theta_dot[t, j]
     e = evaluation[i]
-    evaluate(angle_err, velocity_err, fparams[:5], e)
+    evaluate_directed(angle_err, velocity_err, directions, fparams[:5], e)
     # get_observation (sensor noise, eq. 28-29), in ReachEnv's flat layout
     for j in range(nj):
         a = theta[t, j]
@@ -292,7 +293,10 @@ def _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynpr
     for j in range(nj):
         diff[j] = target[t, j] - theta[t, j]
     tracking[i] = vector_norm(diff)
-    hand[i] = hand_distance(l1, l2, target[t, 0], target[t, 1], theta[t, 0], theta[t, 1])
+    if conf[_TWO_LINK]:
+        hand[i] = hand_distance(l1, l2, target[t, 0], target[t, 1], theta[t, 0], theta[t, 1])
+    else:  # another model's hand: ReachVectorEnv._hands computes it after the kernel
+        hand[i] = 0.0
     code = conf[_REWARD]
     if code == 0:
         reward[i] = -tracking[i]
@@ -360,7 +364,7 @@ def _begin(control, bounds):
 
 
 @numba.njit(cache=True, nogil=True)
-def _work(control, bounds, block, lead, yield_fn, active, conf, table, fparams, qgroups, dgroups, muscles, dyntype,
+def _work(control, bounds, block, lead, yield_fn, active, conf, table, fparams, qgroups, dgroups, muscles, directions, dyntype,
           dynprm, biasprm, actadr, offsets, actions, t_now, force, obs, reward, truncated, tracking, hand,
           evaluation, status):
     """Step the arms of this thread's ``block``, claimed one at a time (atomic counters), then
@@ -383,7 +387,7 @@ def _work(control, bounds, block, lead, yield_fn, active, conf, table, fparams, 
                 repeat = conf[_REPEAT]
                 total = 0.0
                 for _ in range(repeat):  # action_repeat: the same action, the rewards summed from 0.0
-                    _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, dyntype, dynprm, biasprm, actadr,
+                    _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, directions, dyntype, dynprm, biasprm, actadr,
                               offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation,
                               status)
                     if status[i] != OK:
@@ -550,7 +554,7 @@ class ReachVectorEnv(VectorEnv):
     def _setup(self, first: ReachEnv) -> None:
         physics = first.physics
         m, d = physics.model.ptr, physics.data.ptr
-        ids = physics.ids
+        ids = physics.model_ids  # the muscles (actuator order of the actions) and the coordinates
         self._steps = first.task.steps
         nm = len(ids.muscles)
         if self.single_action_space.shape != (nm,):
@@ -558,7 +562,7 @@ class ReachVectorEnv(VectorEnv):
                                f"excitation per muscle ({nm})")
         # θ_j as Physics.joint_angles sums them, in order: the joints of each coordinate (the paper
         # arm: the shoulder alone, the elbow's two halves)
-        coordinates = physics.model_ids
+        coordinates = ids
         width = max(len(a) for a in coordinates.qpos)
         self._qgroups = np.full((len(coordinates.qpos), width), -1, dtype=np.int64)
         self._dgroups = np.full_like(self._qgroups, -1)
@@ -569,16 +573,25 @@ class ReachVectorEnv(VectorEnv):
             raise RuntimeError("the arm's joint angles do not match the task's")
         step1, step2 = mj_step_addresses()
         warnings = d.warning.number
-        self._conf = np.zeros(13, dtype=np.int64)
+        two_link = first._links is not None  # the paper arm: its hand distance in the kernel
+        self._hands_in_python = not two_link
+        if not two_link and first.reward_name == "hand" and self.action_repeat > 1:
+            raise ValueError("reward='hand' with action_repeat > 1 needs a two-link arm (the paper arm's): "
+                             "this model's hand is computed outside the compiled step")
+        self._conf = np.zeros(14, dtype=np.int64)
         self._conf[[_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2,
-                    _REPEAT]] = (
+                    _REPEAT, _TWO_LINK]] = (
             self._steps, m.nq, m.nv, m.nu, m.na, m.nuserdata, warnings.shape[0],
             warnings.strides[0] // warnings.itemsize, first.symmetric_actions, REWARDS.index(first.reward_name),
-            step1, step2, self.action_repeat)
+            step1, step2, self.action_repeat, two_link)
         e = first.task.evaluation
         v = first.task.execution_noise.v if first.task.execution_noise else 0.0
-        self._fparams = np.array([e.p, e.m, e.k, e.e0, e.kappa, v, *first._links], dtype=np.float64)
-        self._muscles = ids.muscles.astype(np.int64)
+        self._fparams = np.array([e.p, e.m, e.k, e.e0, e.kappa, v, *(first._links if two_link else (0.0, 0.0))],
+                                 dtype=np.float64)
+        directions = first.task.directions
+        self._directions = np.ascontiguousarray(paper_arm_directions() if directions is None else directions,
+                                                dtype=np.float64)
+        self._muscles = np.asarray(ids.muscles, dtype=np.int64)
         self._model_arrays = (m.actuator_dyntype, m.actuator_dynprm, m.actuator_biasprm, m.actuator_actadr)
         for env in self.envs[1:]:  # one file, one task: the arrays the kernel shares must agree
             other = env.physics.model.ptr
@@ -586,7 +599,8 @@ class ReachVectorEnv(VectorEnv):
                     self._model_arrays, (other.actuator_dyntype, other.actuator_dynprm, other.actuator_biasprm,
                                          other.actuator_actadr))):
                 raise RuntimeError("sub-envs compiled different muscle models")
-        self._offsets = np.array([OBSERVATION_SLICES[k].start for k in _OBS_KEYS], dtype=np.int64)
+        self._slices = first.observation_slices
+        self._offsets = np.array([self._slices[k].start for k in _OBS_KEYS], dtype=np.int64)
         n, nobs = self.num_envs, self.single_observation_space.shape[0]
         self._table = np.zeros((n, _ADDRESSES), dtype=np.int64)
         self._refs: list[tuple] = [()] * n  # the arrays whose addresses the table holds, kept alive
@@ -613,7 +627,8 @@ class ReachVectorEnv(VectorEnv):
         self._control = np.zeros(_NEXT + self.num_threads, dtype=np.int64)
         self._control[_NEXT:] = self._bounds[1:]  # nothing to claim until a step begins
         self._work_args = (_sched_yield_address(), self._active, self._conf, self._table, self._fparams,
-                           self._qgroups, self._dgroups, self._muscles, *self._model_arrays, self._offsets, self._u,
+                           self._qgroups, self._dgroups, self._muscles, self._directions, *self._model_arrays,
+                           self._offsets, self._u,
                            self._t, self._force, self._obs, self._reward, self._truncated, self._tracking,
                            self._hand, self._evaluation, self._status)
         self._helpers = None
@@ -704,6 +719,8 @@ class ReachVectorEnv(VectorEnv):
             self._truncated[autoreset] = False
         ended = self._run(active)
         self._synced = False
+        if self._hands_in_python:
+            self._hands(active)
         if not ended and autoreset is None:  # the common step: no episode begins or ends
             self._any_done = False
             every = self._every  # the all-True masks: one read-only array
@@ -860,6 +877,17 @@ class ReachVectorEnv(VectorEnv):
                 self._helpers.wake()
             return _work(self._control, self._bounds, 0, True, *self._work_args)
 
+    def _hands(self, active) -> None:
+        """The hand error (and the "hand" reward) of a model without the paper arm's two-link formula,
+        as ``ReachEnv.step`` computes it: in Python, per arm (the rest of the step stays compiled)."""
+        hand_reward = self.envs[0].reward_name == "hand"
+        for i in np.flatnonzero(active & (self._status == OK)):
+            env = self.envs[i]
+            t, ep = int(self._t[i]), env.task.episode
+            self._hand[i] = float(np.linalg.norm(env.physics.hand_at(ep.target[t]) - env.physics.hand_at(ep.theta[t])))
+            if hand_reward:
+                self._reward[i] = -self._hand[i]
+
     def _reset_one(self, i: int, infos: dict, seed=None, options=None) -> dict:
         env = self.envs[i]
         obs, info = env.reset(seed=seed, options=options)
@@ -915,8 +943,8 @@ class ReachVectorEnv(VectorEnv):
             if task.step_count != t and t < self._steps:  # at T the episode was finished in _finish
                 task.record_external_steps(env.physics, t)
             obs = self._obs[i]
-            env._activation = obs[OBSERVATION_SLICES["activation"]].copy()
-            task._excitation = obs[OBSERVATION_SLICES["excitation"]].copy()
+            env._activation = obs[self._slices["activation"]].copy()
+            task._excitation = obs[self._slices["excitation"]].copy()
             env._needs_reset = bool(self._done[i])
             env.physics.show_target(task.episode.target[task.step_count])
         self._synced = True
