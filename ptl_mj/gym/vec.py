@@ -5,16 +5,18 @@
 >>> obs, info = envs.reset(seed=0)          # sub-env i seeded with 0 + i
 >>> obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
 
-Each sub-env is a :class:`~ptl_mj.gym.env.ReachEnv` (its own task, phase schedule, ``MjModel`` and
-``MjData``); :meth:`ReachVectorEnv.step` steps every arm with one call of a Numba kernel that runs
-without the GIL, the arms split into ``num_threads`` contiguous blocks, one per thread. Per arm
+Each sub-env is a :class:`~ptl_mj.gym.env.ReachEnv` of any model the suite has (its own task,
+phase schedule and ``MjData``; one shared ``MjModel``); :meth:`ReachVectorEnv.step` steps every arm
+with one call of a Numba kernel that runs without the GIL, the arms split into ``num_threads``
+contiguous blocks, one per thread (claimed arm by arm, see :func:`_work`). Per arm
 the kernel does exactly what ``ReachEnv.step`` does through the task: clip, execution noise from
 the current tendon forces (eq. 30), MuJoCo's ``mj_step2`` + ``mj_step1`` called by address in the
 ``libmujoco`` the bindings load (so the Thelen callbacks of :mod:`ptl_mj.physics.actuation` run),
 the true state recorded into the task's episode arrays, the evaluation (eq. 20-21) with
-:func:`ptl_mj.suite.evaluation.evaluate`, the tendon forces with
-:func:`ptl_mj.physics.actuation.tendon_forces_at`, sensor noise (eq. 28-29) from the task's draws,
-and the reward. Python runs only once per arm per episode: resets (``ReachEnv.reset``) and the
+:func:`ptl_mj.suite.evaluation.evaluate_directed` (the task's muscle directions), the tendon
+forces with :func:`ptl_mj.physics.actuation.tendon_forces_at`, sensor noise (eq. 28-29) from the
+task's draws, and the reward (another model than the paper arm: its hand error after the kernel,
+per arm). Python runs only once per arm per episode: resets (``ReachEnv.reset``) and the
 episode's end (``Reach.record_external_steps``: metrics and the phase update, eq. 16-17). So
 sub-env i is bit for bit ``ReachEnv`` reset with seed s + i (tested, phased targets and both
 noises on, across autoresets); rewards, observation layout, truncation and ``info`` are its,
@@ -26,10 +28,10 @@ an episode ends resets that sub-env and ignores its action (reward 0). ``autores
 
 Faults: a sub-env whose muscle state turns invalid (``MuscleStateError`` in the single env), whose
 joint angles turn non-finite, or where MuJoCo raises a warning ends that step with
-``terminated=True``, reward 0, the previous observation kept and ``info["fault"]`` (``"muscle_state"``,
-``"not_finite"`` or ``"mujoco_warning"``) with ``info["fault_message"]``; the other arms go on, and the
-faulted one starts a fresh episode at its autoreset (its phase d unchanged, as after a ``reset()``
-in the middle of an episode).
+``terminated=True``, reward 0, the previous observation kept and ``info["fault"]``
+(``"muscle_state"``, ``"not_finite"`` or ``"mujoco_warning"``) with ``info["fault_message"]``; the
+other arms go on, and the faulted one starts a fresh episode at its autoreset (its phase d
+unchanged, as after a ``reset()`` in the middle of an episode).
 """
 
 from __future__ import annotations
