@@ -347,3 +347,13 @@ def test_the_paper_arms_named_coordinates_are_its_models():
         assert physics.joint_names() == names.COORDINATES and physics.muscle_names() == names.MUSCLES
     finally:
         physics.free()
+
+
+def test_an_experiment_may_override_arm26s_task_keys(tmp_path):
+    from ptl_mj.learn import experiment
+
+    path = tmp_path / "exp.toml"
+    path.write_text('[experiment]\nconfigs = ["arm26"]\nseeds = [0]\n\n[experiment.overrides]\n'
+                    'iterations = 1\n"task.goal_joint_angles" = [0.3, 0.8]\n')
+    exp = experiment.load(path)
+    assert exp["overrides"]["task"]["goal_joint_angles"] == [0.3, 0.8]

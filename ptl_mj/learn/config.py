@@ -63,6 +63,18 @@ def _task_defaults(model: str = "arm") -> dict:
 
 
 DEFAULTS["task"] = _task_defaults()
+
+
+def any_task_keys() -> dict:
+    """The ``[task]`` keys of every model (the paper arm's, Arm26's, a model file's), with the first
+    model's default: what an experiment's overrides may set before each run is checked on its model."""
+    out = {}
+    for model in ("arm", *(m for m in suite.MODEL_DOMAINS if m != "arm")):
+        out.update({k: v for k, v in _task_defaults(model).items() if k not in out})
+    for key, param in inspect.signature(getattr(suite.model_arm, TASKS[0])).parameters.items():
+        if key not in out and key not in _NOT_IN_TASK_TABLE and (param.default is not None or key == "initial_d"):
+            out[key] = param.default
+    return out
 DEFAULTS["qnet"]["hidden"] = list(DEFAULTS["qnet"]["hidden"])
 del DEFAULTS["qnet"]["inputs"]  # follows from [state] and the model: 4M, or 5M with the target velocity
 del DEFAULTS["qnet"]["outputs"]  # follows from the model: 2N

@@ -154,6 +154,8 @@ def _check_key(path, where: str, key: str) -> None:
         raise configs.ConfigError(f"{path}: unknown key experiment.{where}.{key!r}; valid: {', '.join(valid)} "
                                   "(table entries as task.kappa)")
     default = configs.DEFAULTS[parts[0]]
+    if parts[0] == "task":  # any model's task keys (each run's config is checked against its own model)
+        default = configs.any_task_keys()
     if isinstance(default, dict):
         if len(parts) != 2 or parts[1] not in default:
             raise configs.ConfigError(f"{path}: unknown key experiment.{where}.{key!r}; valid in [{parts[0]}]: "
