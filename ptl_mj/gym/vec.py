@@ -477,10 +477,13 @@ def _positive_int(name, value) -> int:
     return int(value)
 
 
+ARMS_PER_THREAD = 16  # the default num_threads: the cores, at most one thread per this many arms
+
+
 def _check_threads(num_threads, num_envs) -> int:
     cores = available_cores()
-    if num_threads is None:
-        return max(1, min(cores, num_envs))
+    if num_threads is None:  # below ~16 arms a thread costs more to wake than its arms take to step
+        return max(1, min(cores, num_envs // ARMS_PER_THREAD))
     num_threads = _positive_int("num_threads", num_threads)
     if num_threads > num_envs:
         raise ValueError(f"num_threads={num_threads} is more than num_envs={num_envs}: each thread steps "
@@ -509,7 +512,7 @@ class ReachVectorEnv(VectorEnv):
     num_threads=None, autoreset_mode="next_step", **kwargs)``: every keyword of ``ReachEnv`` (reward,
     symmetric_actions, render_mode, …, and every task keyword) applies to each sub-env; ``random=s``
     (an int) gives sub-env i ``random=s + i``. ``num_threads`` (default: the cores available, at most
-    ``num_envs``) threads step contiguous blocks of arms. ``action_repeat=k`` holds each action for
+    one per :data:`ARMS_PER_THREAD` arms) threads step contiguous blocks of arms. ``action_repeat=k`` holds each action for
     k steps inside the kernel (fewer at the episode's end), the reward their sum and the rest the
     last step's: ``ptl_mj.baselines.train.ActionRepeat`` over each arm, bit for bit. ``envs`` lists
     the sub-envs (read their ``d``, ``task``; call ``set_phase``), kept in step with the batch when
