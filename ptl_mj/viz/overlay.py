@@ -129,8 +129,10 @@ class Panel:
         d = ImageDraw.Draw(img)
         pad = y(14)
         _text(d, (pad, y(62)), f"t = {now['t']:5.2f} s  of {m.t[-1]:.2f} s", self.f_body)
-        _text(d, (pad, y(130)), _fit(d, "   ".join(f"{name} {e:+6.2f}°" for name, e in zip(m.joints, now["errors"])),
-                                    self.f_body, self.width - 2 * pad), self.f_body)
+        errors = "   ".join(f"{name} {e:+6.2f}°" for name, e in zip(m.joints, now["errors"]))
+        if d.textlength(errors, font=self.f_body) > self.width - 2 * pad:  # long joint names: θ1, θ2, …
+            errors = "   ".join(f"θ{j + 1} {e:+6.2f}°" for j, e in enumerate(now["errors"]))
+        _text(d, (pad, y(130)), _fit(d, errors, self.f_body, self.width - 2 * pad), self.f_body)
         _text(d, (pad, y(152)), f"hand {now['hand']:5.2f} cm to target, {now['path']:5.2f} cm to path",
               self.f_small)
         bar0, bar1 = pad + y(120), self.width - pad - y(40)
