@@ -175,8 +175,12 @@ class Physics(arm.Physics):
 
     @property
     def kinematics(self) -> kinematics.TwoLink:
-        """The arm's :class:`~ptl_mj.suite.kinematics.TwoLink` (its link lengths from the model)."""
-        return kinematics.TwoLink(*self.link_lengths())
+        """The arm's :class:`~ptl_mj.suite.kinematics.TwoLink` (its link lengths from the model,
+        cached per compiled model)."""
+        cached = getattr(self, "_cached_kinematics", None)
+        if cached is None or cached[0] is not self.model.ptr:
+            cached = self._cached_kinematics = (self.model.ptr, kinematics.TwoLink(*self.link_lengths()))
+        return cached[1]
 
     def hand_at(self, theta) -> np.ndarray:
         """Hand (x, z) in m at joint angles ``theta`` (..., 2), analytically."""
