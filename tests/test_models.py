@@ -238,8 +238,8 @@ def test_a_trained_run_renders_with_every_muscle(tmp_path, model, monkeypatch):
 
 PACKAGE = ROOT / "ptl_mj"
 MODEL_LAYER = {"physics/names.py", "physics/arm.py"}  # the paper arm's names and its eq. 9 geometry
-# modules for the paper arm alone, elsewhere in the package:
-PAPER_ARM_ONLY = {"gym/vec.py"}  # the batched Gymnasium env: the paper arm only, for now
+# modules whose literal 8s are not counts:
+PAPER_ARM_ONLY = {"gym/vec.py"}  # its 8s are numpy's 8-way pairwise summation, mirrored bit for bit
 
 
 def _sources():
