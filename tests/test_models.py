@@ -239,7 +239,7 @@ def test_a_trained_run_renders_with_every_muscle(tmp_path, model, monkeypatch):
 PACKAGE = ROOT / "ptl_mj"
 MODEL_LAYER = {"physics/names.py", "physics/arm.py"}  # the paper arm's names and its eq. 9 geometry
 # modules whose literal 8s are not counts:
-PAPER_ARM_ONLY = {"gym/vec.py"}  # its 8s are numpy's 8-way pairwise summation, mirrored bit for bit
+NOT_COUNTS = {"gym/vec.py"}  # its 8s are numpy's 8-way pairwise summation, mirrored bit for bit
 
 
 def _sources():
@@ -289,7 +289,7 @@ def test_no_code_sizes_an_array_by_the_paper_arms_counts():
     makers = {"zeros", "ones", "empty", "full", "repeat", "resize"}
     found = []
     for rel, path in _sources():
-        if rel in PAPER_ARM_ONLY:
+        if rel in NOT_COUNTS:
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if not isinstance(node, ast.Call):
