@@ -54,9 +54,13 @@ def test_miniature_experiment_writes_summary_and_every_figure(tmp_path):
     written = figures.make_figures([out], tmp_path / "figs")
     names = {p.name for p in written}
     assert names == {"fig6_error.png", "fig7_allowed_error.png", "fig8_excitation_force.png",
-                     "fig9_postures.png", "fig10_p2p_stable.png", "fig11_p2p_unstable.png"}
+                     "fig9_postures.png", "fig10_p2p_stable.png", "fig11_p2p_unstable.png", figures.PROVENANCE}
     for p in written:
-        assert p.stat().st_size > 10_000 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        if p.suffix == ".png":
+            assert p.stat().st_size > 10_000 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert on_disk["provenance"]["recorded"] and on_disk["provenance"]["versions"]["mujoco"]
+    made_by = (tmp_path / "figs" / figures.PROVENANCE).read_text()
+    assert f"mujoco {on_disk['provenance']['versions']['mujoco']}" in made_by and "ptl-seed0" in made_by
 
 
 def test_batched_runs_equal_runs_made_one_at_a_time(tmp_path):
