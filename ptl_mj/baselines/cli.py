@@ -84,6 +84,8 @@ def main(argv=None) -> int:
                         help="training episodes between checkpoints (default 1)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     parser.add_argument("--force", action="store_true", help="overwrite a run in --out")
+    parser.add_argument("--envs", type=int, metavar="N",
+                        help="environments stepped together, batched in one compiled call (baselines.envs)")
     parser.add_argument("--subproc", action="store_true",
                         help="step the envs (baselines.envs) in worker processes (SB3 SubprocVecEnv); same results")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
@@ -96,6 +98,8 @@ def main(argv=None) -> int:
     if args.checkpoint_every < 1:
         raise configs.ConfigError(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
     raw = read_toml(args.config) if args.config else {}
+    if args.envs is not None and isinstance(raw.get("baselines", {}), dict):
+        raw["baselines"] = {**raw.get("baselines", {}), "envs": args.envs}
     for table, values in _settings(args.set).items():
         if not isinstance(raw.get(table, {}), dict):
             raise configs.ConfigError(f"{args.config}: [{table}] must be a table")

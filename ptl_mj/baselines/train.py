@@ -144,13 +144,19 @@ def _agent(cfg: dict, env, seed: int, evaluation: bool = False):
 
 
 def _vec_env(cfg: dict, subproc: bool = False):
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+    """The ``envs`` training envs: batched (:class:`ptl_mj.gym.sb3.ReachSB3VecEnv`, every arm in one
+    compiled call, bit for bit SB3's ``DummyVecEnv`` over :func:`make_env`), or in worker processes."""
+    from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
+
+    from ptl_mj.gym.sb3 import ReachSB3VecEnv
 
     b = cfg["baselines"]
     if subproc:
         vec = SubprocVecEnv([functools.partial(_worker_env, cfg)] * b["envs"], start_method="forkserver")
     else:
-        vec = DummyVecEnv([functools.partial(make_env, cfg)] * b["envs"])
+        vec = ReachSB3VecEnv(cfg["task"]["name"], b["envs"], reward=b["reward"],
+                             symmetric_actions=b["symmetric_actions"], action_repeat=b["action_repeat"],
+                             **configs.task_kwargs(cfg))
     if not (b["normalize_obs"] or b["normalize_reward"]):
         return vec
     return VecNormalize(vec, norm_obs=b["normalize_obs"], norm_reward=b["normalize_reward"], gamma=b["gamma"])
