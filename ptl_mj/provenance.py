@@ -106,4 +106,15 @@ def builds(named_records) -> str:
     for name, rec in named_records:
         rec = {k: v for k, v in rec.items() if k != "resumed_by"}
         by_build.setdefault(describe(rec), []).append(name)
-    return "\n".join(f"- {build}: {', '.join(sorted(names))}" for build, names in by_build.items())
+    return "\n".join(f"- {build}: {_runs(names)}" for build, names in by_build.items())
+
+
+def _runs(names) -> str:
+    """``a-seed0, a-seed1, b-seed0`` as ``a (seeds 0, 1), b (seed 0)``; other names as they are."""
+    seeds: dict[str, list[str]] = {}
+    for name in sorted(names):
+        stem, _, seed = name.rpartition("-seed")
+        key = stem if stem and seed.isdigit() else name
+        seeds.setdefault(key, []).extend([seed] if key == stem else [])
+    return ", ".join(f"{k} (seed{'s' if len(v) > 1 else ''} {', '.join(sorted(v, key=int))})" if v else k
+                     for k, v in seeds.items())
