@@ -60,7 +60,7 @@ def test_miniature_experiment_writes_summary_and_every_figure(tmp_path):
             assert p.stat().st_size > 10_000 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert on_disk["provenance"]["recorded"] and on_disk["provenance"]["versions"]["mujoco"]
     made_by = (tmp_path / "figs" / figures.PROVENANCE).read_text()
-    assert f"mujoco {on_disk['provenance']['versions']['mujoco']}" in made_by and "ptl-seed0" in made_by
+    assert f"mujoco {on_disk['provenance']['versions']['mujoco']}" in made_by and "ptl (seeds 0, 1)" in made_by
 
 
 def test_batched_runs_equal_runs_made_one_at_a_time(tmp_path):
