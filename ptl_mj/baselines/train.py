@@ -49,7 +49,7 @@ import numpy as np
 from ptl_mj import provenance, rundir
 from ptl_mj.baselines import config as configs
 from ptl_mj.files import OutputError, atomic_write, read_text, write_json
-from ptl_mj.gym import OBSERVATION_SLICES, ReachEnv
+from ptl_mj.gym import ReachEnv
 from ptl_mj.learn import config as learn_config
 from ptl_mj.progress import Progress
 from ptl_mj.rundir import COLUMNS, CONFIG, METRICS, TRAJECTORY, RunError
@@ -549,8 +549,9 @@ def evaluate(cfg: dict, model, vec, d: int) -> tuple[dict, dict]:
             step += 1
         o = np.array(rows)
         metrics = info["episode_metrics"]
-        traj = episode_trajectory(env.task, cfg["task"]["name"], metrics["d"], o[:, OBSERVATION_SLICES["excitation"]],
-                                  o[:, OBSERVATION_SLICES["activation"]], o[:, OBSERVATION_SLICES["tendon_force"]])
+        part = env.observation_slices  # the layout of the env's model
+        traj = episode_trajectory(env.task, cfg["task"]["name"], metrics["d"], o[:, part["excitation"]],
+                                  o[:, part["activation"]], o[:, part["tendon_force"]], model=env.model)
         return metrics, traj
     finally:
         env.close()

@@ -201,9 +201,9 @@ def make_figures(paths, out) -> list[Path]:
 
 
 def _physics_of(runs):
-    """The physics of the runs' model (their configs' ``model``; baselines runs: the paper arm's);
-    runs of different models are an error."""
-    found = sorted({str(r.config.get("model", "arm")) for r in runs})
+    """The physics of the runs' model (their configs' ``model``; a baselines run's ``[task] model``,
+    the paper arm's if none); runs of different models are an error."""
+    found = sorted({str(r.config.get("model") or r.config.get("task", {}).get("model", "arm")) for r in runs})
     if len(found) > 1:
         raise ValueError(f"the runs are of different models ({', '.join(found)}): make figures per model")
     if found[0] == "arm":
