@@ -26,6 +26,8 @@ import pytest
 
 from ptl_mj.physics import load_physics
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 try:
     from opensim_arm26_ref import Arm26
 except ImportError as err:  # reported as a failure by every test
@@ -137,11 +139,9 @@ def test_lengths_and_moment_arms_match_opensim(physics, report):
     _geometry(physics, report, 41, 11)
 
 
-@pytest.mark.slow
-def test_lengths_and_moment_arms_match_opensim_dense(physics, report, request):
-    """The long variant (``-m slow``, about 30 s): a 191 x 31 grid."""
-    if "slow" not in (request.config.getoption("markexpr") or ""):
-        pytest.skip("the dense grid runs with -m slow")
+@pytest.mark.soak
+def test_lengths_and_moment_arms_match_opensim_dense(physics, report):
+    """The long variant (``-m soak``, about 30 s): a 191 x 31 grid."""
     _geometry(physics, report, 191, 31)
 
 

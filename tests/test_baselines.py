@@ -167,6 +167,8 @@ from hypothesis import strategies as st  # noqa: E402
 from ptl_mj import files  # noqa: E402
 from ptl_mj.baselines import train as runner  # noqa: E402
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -16,6 +16,8 @@ from ptl_mj.physics.muscle import dlce_norm, force_velocity
 from ptl_mj.rundir import load_trajectory
 from ptl_mj.suite.rollout import record_episode
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -11,6 +11,8 @@ from ptl_mj.viz import figures
 from ptl_mj import rundir
 from ptl_mj.learn import train
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 MINI = {"iterations": 3, "task": {"duration": 0.3}}
 
 

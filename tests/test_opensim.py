@@ -27,6 +27,8 @@ from scipy.interpolate import CubicSpline
 from ptl_mj.physics.arm import MUSCLES, load_physics
 from ptl_mj.physics.muscle import MuscleParams, equilibrium, params_from_model, simulate
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 try:
     from opensim_ref import opensim_equilibrium, run_opensim
 except ImportError as err:  # reported as a failure by every test, see _reference()

@@ -25,6 +25,8 @@ import pytest
 from ptl_mj import rundir
 from ptl_mj.learn import cli, experiment, train
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 ROOT = Path(__file__).resolve().parents[1]
 needs_ray = pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="the ray extra is not installed")
 

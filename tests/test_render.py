@@ -20,6 +20,8 @@ from ptl_mj import files
 from ptl_mj.rundir import save_trajectory
 from ptl_mj.suite.rollout import record_episode
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 ROOT = Path(__file__).resolve().parents[1]
 DURATION, FPS = 0.3, 30  # 0.3 s of 1 ms samples at 30 fps: frames at 0, 1/30, ..., 9/30 s
 FRAMES = 10

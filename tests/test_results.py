@@ -34,6 +34,8 @@ from ptl_mj.learn import config as configs
 from ptl_mj.learn import train
 from ptl_mj.learn.verify import RELATIVE, compare
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data" / "cross_machine"
 ITERATIONS = 3  # of T = 10,000 steps: about 2 s per run

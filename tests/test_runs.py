@@ -27,6 +27,8 @@ from ptl_mj.learn import learner, train
 from ptl_mj.rundir import CHECKPOINT, CONFIG, METRICS, TRAJECTORY, RunError
 from ptl_mj.viz import viewer
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 ROOT = Path(__file__).resolve().parents[1]
 RUN_FILES = rundir.RUN_FILES
 
@@ -431,11 +433,9 @@ def test_kill_9_in_the_middle_of_a_checkpoint_write_resumes_exactly(whole, tmp_p
     resume_and_compare(out, whole)
 
 
-@pytest.mark.slow
-def test_kill_9_at_many_random_points_resumes_exactly(whole, tmp_path, request):
-    """The long variant (``-m slow``): kill -9 in random writes at random bytes, and at random moments."""
-    if "slow" not in (request.config.getoption("markexpr") or ""):
-        pytest.skip("the long variant: run with -m slow")
+@pytest.mark.soak
+def test_kill_9_at_many_random_points_resumes_exactly(whole, tmp_path):
+    """The long variant (``-m soak``): kill -9 in random writes at random bytes, and at random moments."""
     rng = random.Random(int(os.environ.get("PTL_MJ_FAULT_SEED", "20")))
     writes = {"checkpoint": 3, "metrics": 4, "trajectory": 1, "config": 1}
     for _ in range(8):

@@ -19,6 +19,8 @@ from ptl_mj.learn import learner, train
 from ptl_mj.learn.qnet import OnlineUpdate, QNetConfig, QNetwork, preference, td_update
 from ptl_mj.rundir import load_trajectory
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

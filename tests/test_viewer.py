@@ -14,6 +14,8 @@ import pytest
 
 from ptl_mj.viz import viewer
 
+pytestmark = pytest.mark.slow  # see tests/conftest.py
+
 ROOT = Path(__file__).resolve().parents[1]
 SCREEN = (1024, 768)  # the viewer's window size: the window covers the whole screen
 STARTUP_S = 120  # the first frame takes a few seconds; a shared 2-core machine can be slow
