@@ -1,6 +1,11 @@
 """The SB3 baselines command: the run directory (the same files as ptl_mj.train's, read by figures
 and render), reproducibility, resuming, and bad input. Tiny budgets: 50-step episodes."""
 
+import pytest
+
+pytest.importorskip("gymnasium", reason="the gym extra is not installed (pip install 'ptl-mj[gym]')")
+pytest.importorskip("stable_baselines3", reason="the gym extra is not installed (pip install 'ptl-mj[gym]')")
+
 import json
 
 import numpy as np

@@ -128,7 +128,7 @@ def test_bench_train_and_render_exit_0_with_json_last(argv, monkeypatch):
 
 
 def test_bench_sweep_whose_metrics_differ_exits_1(monkeypatch):
-    pytest.importorskip("ray")
+    pytest.importorskip("ray", reason="the ray extra is not installed (pip install 'ptl-mj[ray]')")
     from ptl_mj.learn import ray_backend
 
     result = {"sequential_runs_per_min": 1.0, "threads_runs_per_min": 2.0, "ray_runs_per_min": 2.0,

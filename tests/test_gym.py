@@ -1,6 +1,11 @@
 """The Gymnasium environments: both checkers, keywords passed through, rewards (tracking = −ē_R,
 eq. 15), truncation at T, seeding, vector envs, rendering and bad input."""
 
+import pytest
+
+pytest.importorskip("gymnasium", reason="the gym extra is not installed (pip install 'ptl-mj[gym]')")
+pytest.importorskip("stable_baselines3", reason="the gym extra is not installed (pip install 'ptl-mj[gym]')")
+
 import json
 import subprocess
 import sys

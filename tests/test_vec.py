@@ -3,6 +3,11 @@ for bit the single env seeded s + i (whole episodes, phased targets, both noises
 every mode), Gymnasium's info layout, the sub-envs' methods, bad input, a diverging arm, and SB3:
 its wrappers and a PPO run equal to PPO through DummyVecEnv."""
 
+import pytest
+
+pytest.importorskip("gymnasium", reason="the gym extra is not installed (pip install 'ptl-mj[gym]')")
+pytest.importorskip("stable_baselines3", reason="the gym extra is not installed (pip install 'ptl-mj[gym]')")
+
 import math
 
 import gymnasium
