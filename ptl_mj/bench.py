@@ -1,7 +1,7 @@
 """Benchmarks: ``python -m ptl_mj.bench step|env|train|render|gym|vec|sweep``.
 
 ``sweep``: runs per minute of a small sweep (8 runs of K = 20, T = 10,000) one at a time, on
-threads and on Ray, and Ray's start-up (:func:`ptl_mj.learn.ray_backend.benchmark`); the last line
+threads and on Ray, and Ray's start-up (:func:`sweep_benchmark`); the last line
 is JSON ``{"sequential_runs_per_min": ..., "threads_runs_per_min": ..., "ray_runs_per_min": ...,
 "ray_startup_s": ...}``.
 
@@ -39,12 +39,14 @@ import json
 import math
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from ptl_mj import rundir
 from ptl_mj.commands import CommandError, command
 from ptl_mj.physics import actuation
 from ptl_mj.physics.arm import callbacks_suspended, load_physics, model_path
@@ -476,10 +478,88 @@ def _vec_main(argv) -> int:
     return gym_bench.main_vec(argv) or 0
 
 
-def _sweep_main(argv) -> int:
-    from ptl_mj.learn import ray_backend  # the ray extra: its own module and options
 
-    return ray_backend.bench_main(argv) or 0
+# -- sweep: runs per minute one at a time, on threads, on Ray
+
+def sweep_benchmark(runs: int = 8, iterations: int = 20, steps: int = 10_000, cpus: int | None = None,
+              config: str = "ptl_noise") -> dict:
+    """Runs per minute of one sweep (``runs`` seeds of ``config``, K = ``iterations``, T = ``steps``)
+    trained one at a time, on ``cpus`` threads here, and on a Ray of ``cpus`` CPUs started here; checks
+    that the three give the same metrics. Ray's start-up (``ray.init``, then until the first trial
+    runs: worker processes started, the training code imported) is timed apart from its runs."""
+    from ptl_mj.learn import config as configs
+    from ptl_mj.learn import experiment, ray_backend
+
+    ray = ray_backend.require_ray()
+    cpus = cpus or os.cpu_count() or 1
+    exp = {"name": "bench", "path": "bench sweep", "configs": [config], "seeds": list(range(runs)), "single": [],
+           "threads": cpus, "checkpoint_every": None, "overrides": {}, "grid": {}, "search": None}
+    overrides = {"iterations": iterations, **configs.step_overrides(steps=steps)}
+    result, walls = {}, {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        experiment.run({**exp, "seeds": [0, 1]}, tmp / "warm-up", {"iterations": 1, "task": {"duration": 0.1}},
+                       threads=2, progress=False)  # compiled code and imports, once
+        for label, threads in (("sequential", 1), ("threads", cpus)):
+            t0 = time.perf_counter()
+            experiment.run(exp, tmp / label, overrides, threads=threads, progress=False)
+            walls[label] = time.perf_counter() - t0
+            print(f"  {label}: {runs} runs x {iterations} x {steps} steps on {threads} thread(s) in "
+                  f"{walls[label]:.1f} s", flush=True)
+        os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
+        t0 = time.perf_counter()
+        ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False, configure_logging=False,
+                 object_store_memory=256 * 2**20)
+        result["ray_startup_s"] = round(time.perf_counter() - t0, 2)
+        try:
+            t0 = time.perf_counter()
+            summary = ray_backend.run(exp, tmp / "ray", overrides, progress=False)
+            walls["ray"] = time.perf_counter() - t0 - summary["first_trial_s"]
+            result["ray_startup_s"] = round(result["ray_startup_s"] + summary["first_trial_s"], 2)
+        finally:
+            ray.shutdown()
+        print(f"  ray: started in {result['ray_startup_s']:.1f} s (ray.init, then workers up and the first trial "
+              f"running), then {runs} runs in {walls['ray']:.1f} s on {cpus} CPU(s)", flush=True)
+        strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]  # noqa: E731
+        same = all(strip(rundir.read_metrics(tmp / label / f"{config}-seed{s}")) ==
+                   strip(rundir.read_metrics(tmp / "sequential" / f"{config}-seed{s}"))
+                   for label in ("threads", "ray") for s in range(runs))
+    for label in ("sequential", "threads", "ray"):
+        result[f"{label}_runs_per_min"] = round(runs / walls[label] * 60, 2)
+    result["metrics_equal"] = same
+    return {k: result[k] for k in ("sequential_runs_per_min", "threads_runs_per_min", "ray_runs_per_min",
+                                   "ray_startup_s", "metrics_equal")}
+
+
+def _sweep_main(argv) -> int:
+    """``python -m ptl_mj.bench sweep [--runs N] [-K K] [-T T] [--cpus C]``."""
+    from ptl_mj.learn import config as configs
+    from ptl_mj.learn import ray_backend  # the ray extra
+
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.bench sweep", description=sweep_benchmark.__doc__)
+    parser.add_argument("--runs", type=int, default=8, help="runs in the sweep (default 8)")
+    parser.add_argument("--iterations", "-K", type=int, default=20, help="iterations per run (default 20)")
+    parser.add_argument("--steps", "-T", type=int, default=10_000, help="steps per iteration (default 10000)")
+    parser.add_argument("--cpus", type=int, default=os.cpu_count() or 1, help="threads, and Ray's CPUs "
+                        "(default: the CPU count)")
+    parser.add_argument("--config", default="ptl_noise", help="config to sweep over seeds (default ptl_noise)")
+    args = parser.parse_args(argv)
+    for key in ("runs", "iterations", "steps", "cpus"):
+        if getattr(args, key) < 1:
+            parser.error(f"--{key} must be >= 1")
+    try:
+        result = sweep_benchmark(args.runs, args.iterations, args.steps, args.cpus, args.config)
+    except (ray_backend.BackendError, configs.ConfigError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"sequential {result['sequential_runs_per_min']:.1f} runs/min   threads {result['threads_runs_per_min']:.1f}"
+          f"   ray {result['ray_runs_per_min']:.1f} (start-up {result['ray_startup_s']:.1f} s)   metrics equal: "
+          f"{'yes' if result['metrics_equal'] else 'NO'}")
+    print(json.dumps(result))
+    if not result["metrics_equal"]:  # the same runs gave other metrics on Ray: the measurement does not hold
+        print("error: the runs' metrics on Ray differ from those on threads", file=sys.stderr)
+        return 1
+    return 0
 
 
 # Sub-commands measured here: name -> (help, add its options, run it; returns the JSON printed last)
@@ -494,7 +574,7 @@ DELEGATED = {
     "gym": ("steps/s of the Gymnasium env vs dm_control env.step vs bare mj_step (ptl_mj.gym.bench)", _gym_main),
     "vec": ("steps/s of the batched env for N arms vs bare mj_step x cores, gym, Sync/Async/SubprocVecEnv "
             "(ptl_mj.gym.bench)", _vec_main),
-    "sweep": ("runs/minute of a sweep: one at a time, on threads, on Ray (ptl_mj.learn.ray_backend)", _sweep_main),
+    "sweep": ("runs/minute of a sweep: one at a time, on threads, on Ray (the ray extra)", _sweep_main),
 }
 
 

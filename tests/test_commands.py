@@ -129,14 +129,12 @@ def test_bench_train_and_render_exit_0_with_json_last(argv, monkeypatch):
 
 def test_bench_sweep_whose_metrics_differ_exits_1(monkeypatch):
     pytest.importorskip("ray", reason="the ray extra is not installed (pip install 'ptl-mj[ray]')")
-    from ptl_mj.learn import ray_backend
-
     result = {"sequential_runs_per_min": 1.0, "threads_runs_per_min": 2.0, "ray_runs_per_min": 2.0,
               "ray_startup_s": 1.0, "metrics_equal": False}
-    monkeypatch.setattr(ray_backend, "benchmark", lambda *a, **k: result)
+    monkeypatch.setattr(bench, "sweep_benchmark", lambda *a, **k: result)
     code, out, err = quiet(bench.main, "sweep", "--runs", "1")
     assert code == 1 and "differ" in error_line(err) and json.loads(out.strip().splitlines()[-1]) == result
-    monkeypatch.setattr(ray_backend, "benchmark", lambda *a, **k: {**result, "metrics_equal": True})
+    monkeypatch.setattr(bench, "sweep_benchmark", lambda *a, **k: {**result, "metrics_equal": True})
     assert quiet(bench.main, "sweep", "--runs", "1")[0] == 0
 
 
