@@ -194,7 +194,7 @@ def memory_needed(cfg: dict) -> int:
 
 
 def _check_memory(cfg: dict, source: str) -> None:
-    from ptl_mj.suite.ptl_arm import available_memory
+    from ptl_mj.resources import available_memory
 
     need, have = memory_needed(cfg), available_memory()
     if have is not None and need > have:

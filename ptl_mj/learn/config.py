@@ -19,6 +19,7 @@ import math
 import os
 from pathlib import Path
 
+from ptl_mj import resources
 from ptl_mj.learn.qnet import QNetConfig
 from ptl_mj import files, suite
 from ptl_mj.suite import ptl_arm
@@ -241,7 +242,7 @@ def _check_qnet(cfg: dict, source: str) -> None:
         raise ConfigError(f"{source}: qnet.u_min, qnet.u_max: {err}") from None
     sizes = (net.inputs, *net.hidden, net.outputs)
     parameters = sum((n_in + 1) * n_out for n_in, n_out in zip(sizes[:-1], sizes[1:]))
-    needed, available = parameters * NET_BYTES_PER_PARAMETER, ptl_arm.available_memory()
+    needed, available = parameters * NET_BYTES_PER_PARAMETER, resources.available_memory()
     if available is not None and needed > available:
         raise ConfigError(f"{source}: qnet.hidden = {list(net.hidden)}: a network of {parameters:,} parameters "
                           f"needs about {needed / 1e9:.3g} GB of memory; {available / 1e9:.3g} GB is available")

@@ -50,6 +50,7 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
+from ptl_mj import resources
 from ptl_mj.physics import arm, model, names
 from ptl_mj.suite import kinematics
 from ptl_mj.suite.evaluation import Evaluation, muscle_directions
@@ -100,37 +101,6 @@ def _argument(keywords, build, *args, **kwargs):
         raise TaskArgumentError(keywords, f"the values overflow ({err})") from None
 
 
-def available_memory() -> int | None:
-    """Bytes of memory this process can still allocate, as far as the OS says (Linux: MemAvailable,
-    within the cgroup's limit); None if unknown."""
-    found = []
-    try:
-        with open("/proc/meminfo") as f:
-            found += [int(line.split()[1]) * 1024 for line in f if line.startswith("MemAvailable:")]
-    except (OSError, ValueError, IndexError):
-        try:
-            found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-        except (ValueError, OSError, AttributeError):
-            pass
-    try:
-        with open("/sys/fs/cgroup/memory.max") as f:
-            limit = f.read().strip()
-        with open("/sys/fs/cgroup/memory.current") as f:
-            used = int(f.read().strip())
-        if limit != "max":
-            found.append(max(int(limit) - used, 0))
-    except (OSError, ValueError):
-        pass
-    return min(found) if found else None
-
-
-def _size(n: float) -> str:
-    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
-        if n >= scale:
-            return f"{n / scale:.3g} {unit}"
-    return f"{n / 1e3:.3g} kB"
-
-
 def episode_steps(duration, timestep: float = TIMESTEP) -> int:
     """T = duration / timestep, checked: a positive, whole number of steps, whose episode fits in
     memory (:data:`BYTES_PER_STEP` per step; refused before anything is allocated)."""
@@ -142,11 +112,11 @@ def episode_steps(duration, timestep: float = TIMESTEP) -> int:
         raise ValueError(f"duration {duration} s is not a whole number of {timestep} s steps")
     if steps < 0.5:
         raise ValueError(f"duration {duration} s is shorter than one step of {timestep} s")
-    needed, available = steps * BYTES_PER_STEP, available_memory()
+    needed, available = steps * BYTES_PER_STEP, resources.available_memory()
     if not math.isfinite(steps) or (available is not None and needed > available):
-        have = f"; {_size(available)} is available" if available is not None else ""
+        have = f"; {resources.format_bytes(available)} is available" if available is not None else ""
         raise ValueError(f"duration {duration:g} s is T = {steps:,.0f} steps, and an episode that long needs "
-                         f"about {_size(needed)} of memory{have}")
+                         f"about {resources.format_bytes(needed)} of memory{have}")
     return int(round(steps))
 
 
