@@ -1,5 +1,5 @@
 <!--
-  ptl-mj arm: two links in the sagittal (x-z) plane, four Thelen 2003 muscles (SPEC section 1).
+  ptl-mj arm: two links in the sagittal (x-z) plane, four Thelen 2003 muscles (docs/method.md#arm).
   This file is the single home of every physical number in the project.
 
   Frames: the shoulder is the world origin, x points forward (the side the arm flexes toward),

@@ -104,7 +104,7 @@ class ReachEnv(gymnasium.Env):
     r"""## Description
 
     A two-joint arm driven by four Thelen muscles reaches from a start posture to a goal along
-    a constant-velocity joint trajectory in T = duration / 1 ms steps (SPEC §3), tracking the
+    a constant-velocity joint trajectory in T = duration / 1 ms steps (docs/method.md#task), tracking the
     task's phased target θ_T(t) (eq. 13), whose phase d the task updates after every episode
     (eq. 16-17). Ids: ``ptl_mj/ReachStable-v0`` (start hanging at rest, θ = (0, 0)) and
     ``ptl_mj/ReachUnstable-v0`` (start θ = (1.0, 0.2) rad, where gravity pulls the arm down).

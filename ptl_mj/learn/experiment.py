@@ -1,4 +1,4 @@
-"""Several training runs: the paper's experiment (SPEC §7), grids and searches over any config keys.
+"""Several training runs: the paper's experiment (docs/method.md#methods), grids and searches over any config keys.
 
 An experiment config (``train/paper.toml``, ``train/sweep_kappa.toml``, ``train/search_lr.toml``)
 holds one ``[experiment]`` table::

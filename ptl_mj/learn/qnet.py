@@ -40,7 +40,7 @@ class QNetConfig:
     kind: ``"improved"`` (the default: every output learns its own evaluation, eq. 22, and the
     excitation is the preference layer's, eq. 18) or ``"conventional"``, the Q-network §3.1.2
     improves on ("the traditional Q-learning … each muscle has two actions, increasing and
-    decreasing the excitation", an open reading of methods 1-2, SPEC §9): per muscle the action
+    decreasing the excitation", an open reading of methods 1-2, docs/method.md#readings): per muscle the action
     with the larger Q (ε-greedy with probability ``epsilon``) changes the excitation by ±``step``,
     and only the taken action's Q learns, towards E + γ·max_a Q(s', a) (Q-learning). ``step`` and
     ``epsilon`` are unused by the improved network."""

@@ -1,4 +1,4 @@
-"""The two-link, four-muscle arm of ``models/arm.xml`` as a dm_control ``Physics`` (SPEC section 1).
+"""The two-link, four-muscle arm of ``models/arm.xml`` as a dm_control ``Physics`` (docs/method.md#arm).
 
 Joint angles follow the paper: θ1 at the shoulder, θ2 at the elbow, θ = (0, 0) hanging down,
 positive angles flex. The elbow is two hinges tied by an equality (θ2 = q_upper + q_lower) so

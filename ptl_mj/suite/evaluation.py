@@ -1,4 +1,4 @@
-"""The evaluation that the task returns as its reward (paper eq. 20-21, SPEC §5).
+"""The evaluation that the task returns as its reward (paper eq. 20-21, docs/method.md#evaluation).
 
 E(e) = p·exp(m·g(e)²) + k with g(e) = min(|e|, e0): increasing in the error, E_min = p + k > 0,
 E_max = p·exp(m·e0²) + k. Per joint j the tracking error is e_j = (θ_T − θ_R)_j + κ·(θ̇_T − θ̇_R)_j.

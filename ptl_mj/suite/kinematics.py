@@ -1,6 +1,6 @@
 """Where the hand is: the arm's forward and inverse kinematics, written once.
 
-:class:`TwoLink` is the paper arm's closed form (SPEC §3: shoulder at the origin, x forward, z up,
+:class:`TwoLink` is the paper arm's closed form (docs/method.md#task: shoulder at the origin, x forward, z up,
 θ = 0 hanging down); :class:`SiteKinematics` any model's, by MuJoCo's forward kinematics of its
 hand site on a scratch ``MjData`` (the simulation's own state untouched) and damped least squares
 for the inverse. Both map joint angles (..., M) to hand positions (..., D) in m: D = 2 (x, z) for
@@ -63,7 +63,7 @@ class TwoLink:
         return math.hypot(dx, dz)
 
     def inverse(self, hand, joint_range) -> np.ndarray:
-        """Joint angles (rad) putting the hand at (x, z) m, elbow branch θ2 ≥ 0 (SPEC §3).
+        """Joint angles (rad) putting the hand at (x, z) m, elbow branch θ2 ≥ 0 (docs/method.md#task).
 
         Raises ``ValueError`` with the reachable radius, or the joint range, if no posture fits."""
         l1, l2 = self.l1, self.l2

@@ -4,7 +4,7 @@ Sensor noise (eq. 28-29): s_RN = s_R + N1. The paper adds a raw Poisson count ("
 Poisson noise", eq. 28-29), which biases the state by scale·λ; by default we centre and scale
 it, N1 = scale·(P − λ) with P ~ Poisson(λ), so its mean is 0 and its variance scale²·λ, in the
 state's own units (rad for angles, rad/s for velocities). ``count="raw"`` is the literal reading
-of the equations, N1 = scale·P (an open reading, SPEC §9).
+of the equations, N1 = scale·P (an open reading, docs/method.md#readings).
 
 Execution noise (eq. 30): u_N = clip(u + N2, 0, 1) with N2 ~ N(0, (v·F^T)²), F^T the muscle's
 current tendon force in N (v in 1/N): signal-dependent noise, larger in a muscle that pulls harder.

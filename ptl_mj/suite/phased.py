@@ -1,7 +1,7 @@
 """Phased targets: from the end state to the precise trajectory (paper §3.1.1, eq. 13-17).
 
 Time is counted in control steps t = 0..T (t = 0 the start). The precise trajectory θ(t) is
-the constant-velocity reach of SPEC §3; the simplified target (eq. 13) holds every d-th sample
+the constant-velocity reach of docs/method.md#task; the simplified target (eq. 13) holds every d-th sample
 for d steps, so d = T shows the end state only and d = 1 the precise trajectory. Errors between
 two trajectories of joint angles are the Euclidean norm over the two joints (rad), averaged
 over t = 1..T (the start, t = 0, is given, not tracked).
@@ -30,7 +30,7 @@ STAIRCASES = ("ceil", "floor")  # eq. 13's alignment: the held sample leads (cei
 def target_indices(steps: int, d: int, staircase: str = "ceil") -> np.ndarray:
     """Eq. 13's sample index for t = 0..T: min(T, ⌈t/d⌉·d) (``"ceil"``, the default: the target
     leads and d = T shows the end state) or ⌊t/d⌋·d (``"floor"``: the target lags the precise
-    trajectory, holding each sample from its own time on — an open reading of eq. 13, SPEC §9,
+    trajectory, holding each sample from its own time on — an open reading of eq. 13, docs/method.md#readings,
     since the paper's words "the simplified target … remains θ(kd) for d steps" fix no side)."""
     if int(d) != d or not 1 <= d <= steps:
         raise ValueError(f"d must be an integer in [1, T={steps}], got {d!r}")

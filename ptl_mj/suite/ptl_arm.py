@@ -1,7 +1,7 @@
 """The ``ptl_arm`` domain: point-to-point reaches with phased targets and biological noise.
 
-SPEC §3 (task), §4 (phased targets, eq. 13-17), §5 (evaluation as reward, eq. 20-21) and §6
-(noise, eq. 28-30). One control step is one 1 ms physics step, so a 10 s reach is T = 10,000
+The method (docs/method.md): the task (#task), phased targets (#phased-targets, eq. 13-17), the
+evaluation as reward (#evaluation, eq. 20-21) and the noise (#noise, eq. 28-30). One control step is one 1 ms physics step, so a 10 s reach is T = 10,000
 steps. The task owns the phase schedule: when an episode ends it computes ē_R (eq. 15) and
 ē_T (eq. 14) and updates d (eq. 16-17), so any agent sees phased targets through the task alone.
 
@@ -68,7 +68,7 @@ _UNSTABLE_START = (1.0, 0.2)  # rad: shoulder raised; gravity accelerates the ar
 SENSOR_NOISE = (4.0, 0.0025)  # Poisson rate λ, scale (rad or rad/s per count): SD 0.005
 EXECUTION_NOISE = 1e-4  # v in 1/N: SD 0.03 at 300 N
 PHASE_FACTOR = 0.9  # D(d) = ⌊0.9·d⌋ (at least d − 1)
-READINGS = {  # task keyword: its allowed values, the literal reading (the default) first (SPEC §9)
+READINGS = {  # task keyword: its allowed values, the literal reading (the default) first (docs/method.md#readings)
     "staircase": STAIRCASES,  # eq. 13: hold θ(⌈t/d⌉·d) (leads) or θ(⌊t/d⌋·d) (lags)
     "progress_error": ("target", "precise"),  # eq. 15-16: ē_R against θ_T or against θ
     "error_signal": ("target", "region"),  # the learner's error: θ_T − θ_R, or the distance to the band [θ, θ_T]
@@ -163,7 +163,7 @@ class Physics(arm.Physics):
                          m.jnt_range[m.joint(names.ELBOW_UPPER).id] + m.jnt_range[m.joint(names.ELBOW_LOWER).id]])
 
     def inverse_kinematics(self, hand) -> np.ndarray:
-        """Joint angles (rad) putting the hand at (x, z) m, elbow branch θ2 ≥ 0 (SPEC §3).
+        """Joint angles (rad) putting the hand at (x, z) m, elbow branch θ2 ≥ 0 (docs/method.md#task).
 
         Raises ``ValueError`` with the reachable radius, or the joint range, if no posture fits.
         """
@@ -409,7 +409,7 @@ def reach_stable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=Tr
       duration: reach time t_f in s; T = duration / 1 ms steps per episode.
       goal: hand position (x, z) in m, x forward, z up, shoulder at the origin; or
       goal_joint_angles: (θ1, θ2) in rad instead (then leave ``goal`` unset). Reached at constant
-        joint velocity (the precise trajectory, SPEC §3).
+        joint velocity (the precise trajectory, docs/method.md#task).
       phased: phased targets (eq. 13-17); False keeps d = 1, the precise trajectory.
       initial_d: the initial forgetting factor d in steps; None: T (the end state only).
       phase_rule: D(d), a factor in (0, 1) for D(d) = ⌊factor·d⌋ (at least d − 1), or a callable.
@@ -417,7 +417,7 @@ def reach_stable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=Tr
       execution_noise: v in 1/N of eq. 30 (SD v·F^T), or None (off).
       p, m, k, e0: the evaluation's parameters (eq. 20-21: p, k dimensionless, m in 1/rad², e0 in rad).
       kappa: velocity weight κ in s of the tracking error e = (θ_T − θ) + κ(θ̇_T − θ̇).
-      staircase, progress_error, error_signal, sensor_count: the paper's open readings (SPEC §9),
+      staircase, progress_error, error_signal, sensor_count: the paper's open readings (docs/method.md#readings),
         each with the literal reading as default; see :data:`READINGS` and :class:`Reach`.
       random: seed or ``numpy.random.RandomState`` for the noise.
       environment_kwargs: passed to ``dm_control.rl.control.Environment``.
@@ -488,7 +488,7 @@ class Reach(base.Task):
         and ``goal`` in rad, ``timestep`` in s, ``evaluation`` an :class:`Evaluation` and ``directions``
         the model's (N, M) :func:`~ptl_mj.suite.evaluation.muscle_directions` (None: the paper arm's).
 
-        The open readings (SPEC §9), the literal one the default:
+        The open readings (docs/method.md#readings), the literal one the default:
 
         - ``staircase``: eq. 13's held sample, ``"ceil"`` θ(⌈t/d⌉·d) or ``"floor"`` θ(⌊t/d⌋·d)
           (:func:`ptl_mj.suite.phased.target_indices`).
