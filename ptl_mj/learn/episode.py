@@ -12,8 +12,8 @@ numerical kernel with the Python path (:func:`ptl_mj.suite.evaluation.evaluate`,
 agree bit for bit (tested). The ghost target arm is not posed (it has no dynamics), and MuJoCo's
 profiling timers are off while the loop runs (:func:`timers_off`).
 
-Why: the Python path costs ~70-90 µs per step, nearly all interpreter overhead; this loop
-about 8 µs (``python -m ptl_mj.bench train`` prints where they go). It runs without the GIL, so
+Why: the Python path's time per step is nearly all interpreter overhead, which this loop does
+not have (``python -m ptl_mj.bench train`` prints where a step's time goes; docs/performance.md). It runs without the GIL, so
 runs on separate arms train in parallel threads (:mod:`ptl_mj.learn.experiment`).
 """
 
@@ -60,8 +60,8 @@ _timers_off = {"loops": 0, "callback": None}
 def timers_off():
     """MuJoCo's per-stage timers (``mjData.timer``) off while compiled loops run. The Python
     bindings install a C ``mjcb_time`` (not visible to ``mujoco.get_mjcb_time``) that reads the
-    clock twice for each of a step's ~15 stages, about 0.6 µs of the arm's ~4.3 µs step; the
-    learner reads none of it. ``mjcb_time`` is process-global, so loops in several threads are
+    clock twice for each of a step's ~15 stages, a noticeable share of the arm's step
+    (docs/performance.md); the learner reads none of it. ``mjcb_time`` is process-global, so loops in several threads are
     counted and the last to finish restores it; only the timers of steps taken meanwhile
     elsewhere in the process are lost, never a result."""
     slot = ctypes.c_void_p.in_dll(_libmujoco(), "mjcb_time")

@@ -9,9 +9,8 @@ loads it, and computes the reference update with autograd (:func:`td_update`). T
 per-step update runs through :class:`OnlineUpdate`, a compiled (Numba) twin that reads and
 writes the *same* parameter storage: one contiguous float64 buffer (``QNetwork.flat``) laid out
 for the machine, each layer's weights input-major (W^T, so the forward pass and the update run
-along contiguous rows that vectorise) followed by its biases. Torch spends ~300 µs per step on
-dispatch for a network this small, the compiled kernel about 2.5 µs, 40 % of it the 2 × 64 calls
-of libm's tanh in the two forward passes. The kernel keeps the reference's order of operations
+along contiguous rows that vectorise) followed by its biases; a network this small spends its time
+in torch's dispatch, so the compiled kernel is much faster (measured: docs/performance.md). The kernel keeps the reference's order of operations
 in every sum (no fastmath, no reassociation), so the compiled update is bit for bit the one the
 paper results were produced with (``tests/test_results.py``); tests hold it equal to torch
 autograd to ~1e-12 (float64).
@@ -49,7 +48,7 @@ class QNetConfig:
     hidden: tuple[int, ...] = (32, 32)
     activation: str = "tanh"
     lr: float = 0.2
-    gamma: float = 0.99  # a 100-step (0.1 s) horizon: 0.9 and 0.97 tracked worse on 2 s reaches
+    gamma: float = 0.99  # a 100-step (0.1 s) horizon
     u_max: float = 0.6  # with u_min = 0 the excitation at zero error is 0.3 (eq. 18, Q_{i,1} = Q_{i,2})
     u_min: float = 0.0
     init_scale: float = 0.1

@@ -1,7 +1,7 @@
 """Field offsets of MuJoCo's mjModel/mjData structs, found by probing, for C-speed callbacks.
 
 The muscle callbacks run once per muscle per step, so Python call overhead would dominate
-the step (measured: 18 µs per step with Python callbacks, 5 µs with these). Numba ``cfunc`` callbacks receive raw
+the step (``python -m ptl_mj.bench step --python-callbacks`` measures both; docs/performance.md). Numba ``cfunc`` callbacks receive raw
 ``mjModel*``/``mjData*`` pointers; this module finds where the fields they need sit inside
 those structs by compiling a probe model with distinctive values and searching the struct
 memory for them (every field must be found at the same place in two different probes). If
