@@ -83,3 +83,20 @@ def command(interrupted: str = "interrupted; nothing half-written was left"):
         return wrapped
 
     return wrap
+
+
+def entry_main(module: str, name: str = "main", standalone: bool = True):
+    """``module.name``, imported for a ``python -m`` entry. Ctrl-C while the libraries load (nothing
+    has started) ends the process at once with one line and exit status 130 when ``standalone``
+    (the entry runs as ``__main__``): ``os._exit``, since a Ctrl-C inside an import makes Python end
+    by SIGINT whatever the exit code; imported from elsewhere, the interrupt propagates."""
+    import importlib
+    import os
+
+    try:
+        return getattr(importlib.import_module(module), name)
+    except KeyboardInterrupt:
+        if not standalone:
+            raise
+        print("\ninterrupted while starting; nothing was written", file=sys.stderr, flush=True)
+        os._exit(INTERRUPTED)

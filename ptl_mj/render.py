@@ -1,18 +1,10 @@
 """``python -m ptl_mj.render``: off-screen videos (:mod:`ptl_mj.viz.render_cli`, drawing in :mod:`ptl_mj.viz.render`)."""
 
-import os
 import sys
 
-try:
-    from ptl_mj.commands import command
-    from ptl_mj.viz.render_cli import main as _main
-except KeyboardInterrupt:  # Ctrl-C while the libraries load: nothing has started
-    if __name__ != "__main__":
-        raise
-    print("\nrender: interrupted while starting; nothing written", file=sys.stderr, flush=True)
-    os._exit(130)  # not sys.exit: a Ctrl-C inside an import makes Python end by SIGINT whatever the exit code
+from ptl_mj.commands import command, entry_main
 
-main = command()(_main)  # the standard of every command (ptl_mj.commands)
+main = command()(entry_main("ptl_mj.viz.render_cli", standalone=__name__ == "__main__"))  # the standard of every command
 
 if __name__ == "__main__":
     sys.exit(main())
