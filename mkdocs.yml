@@ -95,4 +95,4 @@ nav:
       - ptl_mj.gym: api/gym.md
       - ptl_mj.baselines: api/baselines.md
       - ptl_mj.study: api/study.md
-      - Run directories, files, provenance, commands: api/core.md
+      - Run directories, files, provenance, resources, commands: api/core.md
