@@ -123,3 +123,10 @@ def test_references_to_the_docs_resolve():
                 elif anchor and anchor not in _anchors(target):
                     broken.append(f"{where} (no such anchor)")
     assert not broken, "\n".join(broken)
+
+
+def test_every_bundled_config_is_listed():
+    """docs/training.md names every top-level config of train/ (``study/*`` and ``variants/*`` by their folders)."""
+    page = (ROOT / "docs" / "training.md").read_text(encoding="utf-8")
+    missing = [p.stem for p in sorted((ROOT / "train").glob("*.toml")) if f"`{p.stem}`" not in page]
+    assert not missing, f"docs/training.md does not list the configs {missing}"
