@@ -525,8 +525,21 @@ def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started
             if cfg["task"]["phased"] or d == 1:
                 write_json(out / f"evaluation_d{d}.json", evaluate(cfg, model, vec, d=d)[0])
         return result
+    except KeyboardInterrupt:
+        _stop_waiting(vec)
+        raise
     finally:
         vec.close()
+
+
+def _stop_waiting(vec) -> None:
+    """After Ctrl-C inside a step of SB3's ``SubprocVecEnv``: some workers' answers are read, some
+    not, and ``close`` would wait for all of them again (for ever). The workers ignore SIGINT and
+    still answer ``close``, so dropping the unread answers is enough."""
+    while hasattr(vec, "venv"):
+        vec = vec.venv
+    if getattr(vec, "waiting", False):
+        vec.waiting = False
 
 
 def evaluate(cfg: dict, model, vec, d: int) -> tuple[dict, dict]:
