@@ -9,8 +9,8 @@ key                       meaning
 ``[task]``                ``name`` (``reach_stable`` or ``reach_unstable``) and any keyword of the
                           task (``ptl_mj.suite.ptl_arm.reach_stable``): only those given here are
                           passed, the rest keep the task's defaults; ``false`` for a noise is off
-``[baselines]``           ``algo`` (``ppo`` or ``sac``) and the agent's settings, :data:`COMMON`
-                          plus :data:`PPO` or :data:`SAC` (SB3's names where SB3 has them)
+``[baselines]``           ``algo`` (``ppo``, ``sac`` or ``dqn``) and the agent's settings, :data:`COMMON`
+                          plus :data:`PPO`, :data:`SAC` or :data:`DQN` (SB3's names where SB3 has them)
 ========================  ================================================================
 
 Every key has a default; an unknown key, or a value of the wrong type, is a :class:`ConfigError`
@@ -25,7 +25,8 @@ import re
 
 from ptl_mj.files import InputError, parse_toml
 
-ALGOS = ("ppo", "sac")
+ALGOS = ("ppo", "sac", "dqn")
+OFF_POLICY = ("sac", "dqn")  # the algorithms with a replay buffer
 NAME = re.compile(r"(?!\.+$)[A-Za-z0-9_.-]{1,64}")  # a run group's name: a path component everywhere
 TASKS = ("reach_stable", "reach_unstable")
 # SB3's defaults except where a trial on reach_stable (seed 0, 100k samples; results/baselines/TUNING.md)
@@ -45,7 +46,14 @@ PPO = {"symmetric_actions": False, "n_steps": 512, "batch_size": 64, "n_epochs":
        "clip_range": 0.2, "ent_coef": 0.0, "log_std_init": 0.0}
 SAC = {"buffer_size": 1_000_000, "batch_size": 256, "learning_starts": 1000, "tau": 0.005, "train_freq": 1,
        "gradient_steps": 1, "ent_coef": "auto", "net": [256, 256]}
-AGENT = {"ppo": PPO, "sac": SAC}
+# DQN (Mnih et al. 2015) as SB3 has it, over discrete excitation increments (ptl_mj.gym.increments):
+# SB3's defaults, and an increment of 0.1 per agent step of action_repeat = 10 ms, the slew rate of
+# the paper's Q-network (±0.01 per 1 ms step)
+DQN = {"symmetric_actions": False, "increment": 0.1, "learning_rate": 1e-4, "buffer_size": 1_000_000,
+       "learning_starts": 100, "batch_size": 32, "tau": 1.0, "train_freq": 4, "gradient_steps": 1,
+       "target_update_interval": 10_000, "exploration_fraction": 0.1, "exploration_initial_eps": 1.0,
+       "exploration_final_eps": 0.05, "max_grad_norm": 10.0}
+AGENT = {"ppo": PPO, "sac": SAC, "dqn": DQN}
 
 
 class ConfigError(InputError):
@@ -130,7 +138,7 @@ def check(cfg: dict, source: str = "config") -> None:
         raise ConfigError(f"steps (--steps) must be an integer in [action_repeat ({b['action_repeat']}), 2**53], "
                           f"got {steps!r}")
     for key in ("action_repeat", "envs", "n_steps", "batch_size", "n_epochs", "buffer_size", "train_freq",
-                "gradient_steps"):
+                "gradient_steps", "target_update_interval"):
         if key in b and not 1 <= b[key] <= STEPS_LIMIT:
             raise ConfigError(f"{source}: baselines.{key} must be an integer in [1, 2**53], got {b[key]}")
     if b["envs"] > MAX_ENVS:
@@ -154,6 +162,14 @@ def check(cfg: dict, source: str = "config") -> None:
         if not 2 <= b["batch_size"] <= rollout:
             raise ConfigError(f"{source}: baselines.batch_size must lie in [2, n_steps × envs = {rollout}] "
                               f"(its advantages are normalised over the batch), got {b['batch_size']}")
+    elif b["algo"] == "dqn":
+        _range(source, "tau", b["tau"], 0, 1, lo_open=True)
+        _range(source, "increment", b["increment"], 0, 1, lo_open=True)
+        _range(source, "max_grad_norm", b["max_grad_norm"], 0, 1e6, lo_open=True)
+        for key in ("exploration_fraction", "exploration_initial_eps", "exploration_final_eps"):
+            _range(source, key, b[key], 0, 1)
+        if b["learning_starts"] < 0:
+            raise ConfigError(f"{source}: baselines.learning_starts must be >= 0, got {b['learning_starts']}")
     else:
         _range(source, "tau", b["tau"], 0, 1, lo_open=True)
         if b["learning_starts"] < 0:
@@ -176,14 +192,14 @@ def check(cfg: dict, source: str = "config") -> None:
 def memory_needed(cfg: dict) -> int:
     """Bytes the agent allocates at least: its networks (weights, gradients, Adam's two moments;
     PPO: policy and value, SAC: actor, two critics and their targets) and its buffer (PPO's
-    rollout, SAC's replay buffer of at most ``steps`` transitions), float32 weights, float64
+    rollout, SAC's and DQN's replay buffer of at most ``steps`` transitions), float32 weights, float64
     observations (an upper bound: the observation size stands in for the action size too)."""
     from ptl_mj.gym.env import OBSERVATION_SIZE as n
 
     b = cfg["baselines"]
     widths = [n, *b["net"], n]
     params = sum(a * c + c for a, c in zip(widths, widths[1:]))
-    networks = 2 if b["algo"] == "ppo" else 5
+    networks = {"ppo": 2, "sac": 5, "dqn": 2}[b["algo"]]  # DQN: the Q-network and its target
     total = networks * params * 4 * 4
     if b["algo"] == "ppo":
         total += b["n_steps"] * b["envs"] * (2 * n + 8) * 8
@@ -198,7 +214,7 @@ def _check_memory(cfg: dict, source: str) -> None:
 
     need, have = memory_needed(cfg), available_memory()
     if have is not None and need > have:
-        key = "buffer_size" if cfg["baselines"]["algo"] == "sac" else "net"
+        key = "buffer_size" if cfg["baselines"]["algo"] in OFF_POLICY else "net"
         raise ConfigError(f"{source}: baselines.net, baselines.{key} and baselines.batch_size need at least "
                           f"{need / 2**30:,.1f} GiB of memory; {have / 2**30:,.1f} GiB is available")
 

@@ -1,4 +1,4 @@
-"""Stable-Baselines3 PPO and SAC on the ``ptl_arm`` reaches, written as ``ptl_mj.train`` writes runs.
+"""Stable-Baselines3 PPO, SAC and DQN on the reaches, written as ``ptl_mj.train`` writes runs.
 
 The run directory (:mod:`ptl_mj.rundir`'s files where they exist):
 
@@ -12,20 +12,20 @@ file                    contents
 ``policy.pt``           the checkpoint: the policy's (and value / Q networks') weights and
                         optimiser states, the observation normaliser's statistics, agent steps
                         done, metrics rows, each env's phase d (``torch.load(weights_only=True)``)
-``replay_buffer.npz``   SAC's replay buffer as plain arrays (for resuming)
+``replay_buffer.npz``   SAC's or DQN's replay buffer as plain arrays (for resuming)
 ``trajectory.npz``      one deterministic evaluation episode after training (``figures``, ``render``)
 ``evaluation.json``     that episode's metrics, samples and wall time
 ``evaluation_d1.json``  (:func:`reevaluate`) the trained policy's episode at another phase, here
                         d = 1: a phased run's policy on the precise trajectory
 ======================  =======================================================================
 
-A checkpoint (SAC's buffer, then ``policy.pt``, whose rename is the commit) is written after every
+A checkpoint (the replay buffer, then ``policy.pt``, whose rename is the commit) is written after every
 ``checkpoint_every`` training episodes and at the end. Nothing in a run directory is unpickled:
 ``policy.pt`` holds only tensors, numbers and strings and is read with
 ``torch.load(weights_only=True)`` into an agent rebuilt from the run's own ``config.toml``, the
 buffer with ``numpy.load(allow_pickle=False)``; the pickles of an earlier version (``model.zip``,
 ``vecnormalize.pkl``, ``replay_buffer.pkl``) are never read. ``resume`` continues from the
-checkpoint: the weights, the optimisers, the normaliser, SAC's buffer and the phases come back;
+checkpoint: the weights, the optimisers, the normaliser, the replay buffer and the phases come back;
 the episode that was running is restarted, PPO's partly filled rollout is collected again, and the
 random streams restart from a seed derived from the step count, so a resumed run is reproducible
 (SAC's buffer, written first, may hold up to ``checkpoint_every`` episodes more than the checkpoint
@@ -50,6 +50,7 @@ from ptl_mj import provenance, rundir
 from ptl_mj.baselines import config as configs
 from ptl_mj.files import OutputError, atomic_write, read_text, write_json
 from ptl_mj.gym import ReachEnv
+from ptl_mj.gym.increments import ExcitationIncrements, VecExcitationIncrements
 from ptl_mj.learn import config as learn_config
 from ptl_mj.progress import Progress
 from ptl_mj.rundir import COLUMNS, CONFIG, METRICS, TRAJECTORY, RunError
@@ -103,9 +104,12 @@ def check_task(cfg: dict, source: str) -> None:
 
 
 def make_env(cfg: dict) -> gymnasium.Env:
-    """The training environment of ``cfg`` (with :class:`ActionRepeat` when ``action_repeat`` > 1)."""
-    env, k = _reach_env(cfg), cfg["baselines"]["action_repeat"]
-    return ActionRepeat(env, k) if k > 1 else env
+    """The training environment of ``cfg`` (with :class:`ActionRepeat` when ``action_repeat`` > 1,
+    and DQN's discrete excitation increments, :class:`ptl_mj.gym.increments.ExcitationIncrements`)."""
+    b = cfg["baselines"]
+    env, k = _reach_env(cfg), b["action_repeat"]
+    env = ActionRepeat(env, k) if k > 1 else env
+    return ExcitationIncrements(env, b["increment"]) if b["algo"] == "dqn" else env
 
 
 def _worker_env(cfg: dict) -> gymnasium.Env:
@@ -120,7 +124,7 @@ def _worker_env(cfg: dict) -> gymnasium.Env:
 def _agent(cfg: dict, env, seed: int, evaluation: bool = False):
     """A fresh SB3 agent of ``cfg`` on ``env`` (``evaluation``: a one-transition replay buffer, for
     loading weights into). SB3's own refusals become a :class:`~ptl_mj.baselines.config.ConfigError`."""
-    from stable_baselines3 import PPO, SAC
+    from stable_baselines3 import DQN, PPO, SAC
 
     b = cfg["baselines"]
     common = {"learning_rate": b["learning_rate"], "gamma": b["gamma"], "seed": seed % configs.SEED_LIMIT,
@@ -131,6 +135,15 @@ def _agent(cfg: dict, env, seed: int, evaluation: bool = False):
                        gae_lambda=b["gae_lambda"], clip_range=b["clip_range"], ent_coef=b["ent_coef"],
                        policy_kwargs={"net_arch": list(b["net"]), "log_std_init": b["log_std_init"]}, **common)
         agent_steps = cfg["steps"] // b["action_repeat"]
+        if b["algo"] == "dqn":
+            return DQN("MlpPolicy", env, buffer_size=1 if evaluation else min(b["buffer_size"], agent_steps),
+                       learning_starts=b["learning_starts"], batch_size=b["batch_size"], tau=b["tau"],
+                       train_freq=b["train_freq"], gradient_steps=b["gradient_steps"],
+                       target_update_interval=b["target_update_interval"],
+                       exploration_fraction=b["exploration_fraction"],
+                       exploration_initial_eps=b["exploration_initial_eps"],
+                       exploration_final_eps=b["exploration_final_eps"], max_grad_norm=b["max_grad_norm"],
+                       policy_kwargs={"net_arch": list(b["net"])}, **common)
         return SAC("MlpPolicy", env, buffer_size=1 if evaluation else min(b["buffer_size"], agent_steps),
                    batch_size=b["batch_size"], learning_starts=b["learning_starts"], tau=b["tau"],
                    train_freq=b["train_freq"], gradient_steps=b["gradient_steps"], ent_coef=b["ent_coef"],
@@ -157,6 +170,8 @@ def _vec_env(cfg: dict, subproc: bool = False):
         vec = ReachSB3VecEnv(cfg["task"]["name"], b["envs"], reward=b["reward"],
                              symmetric_actions=b["symmetric_actions"], action_repeat=b["action_repeat"],
                              **configs.task_kwargs(cfg))
+        if b["algo"] == "dqn":
+            vec = VecExcitationIncrements(vec, b["increment"], vec.get_attr("observation_slices", [0])[0]["excitation"])
     if not (b["normalize_obs"] or b["normalize_reward"]):
         return vec
     return VecNormalize(vec, norm_obs=b["normalize_obs"], norm_reward=b["normalize_reward"], gamma=b["gamma"])
@@ -181,7 +196,8 @@ def save_checkpoint(path, model, vec, rows, d, wall_s: float) -> Path:
                       for which in ("obs", "ret") for key in ("mean", "var", "count")}
     variables = {name: getattr(model, name).detach().clone() for name in model._get_torch_save_params()[1]}
     state = {"format": FORMAT, "algo": model.__class__.__name__.lower(), "timesteps": int(model.num_timesteps),
-             "n_updates": int(getattr(model, "_n_updates", 0)), "params": model.get_parameters(),
+             "n_updates": int(getattr(model, "_n_updates", 0)), "n_calls": int(getattr(model, "_n_calls", 0)),
+             "params": model.get_parameters(),
              "variables": variables, "normalizer": normalizer, "rows": [dict(r) for r in rows],
              "d": [int(x) for x in d], "wall_s": float(wall_s)}
     return atomic_write(path, write=lambda f: torch.save(state, f))
@@ -248,6 +264,8 @@ def restore(model, vec, state: dict, path) -> None:
         raise RunError(f"{path} does not match the run's config.toml ({err})") from None
     model.num_timesteps = state["timesteps"]
     model._n_updates = int(state["n_updates"])
+    if hasattr(model, "_n_calls"):  # DQN: its target network's update count (checkpoints before it: 0)
+        model._n_calls = int(state.get("n_calls", 0))
 
 
 def save_buffer(path, model) -> Path:
@@ -340,8 +358,8 @@ def prepare_run(out: Path, cfg: dict, resume: bool, force: bool) -> dict | None:
             if cfg["steps"] < done:
                 raise RunError(f"cannot resume {out} with --steps {cfg['steps']:,}: {done:,} samples are already "
                                "done (give at least that many, or --force to train anew)")
-            if cfg["baselines"]["algo"] == "sac" and not (out / BUFFER).is_file():
-                raise RunError(f"cannot resume {out}: {out / BUFFER} (SAC's replay buffer) is missing")
+            if cfg["baselines"]["algo"] in configs.OFF_POLICY and not (out / BUFFER).is_file():
+                raise RunError(f"cannot resume {out}: {out / BUFFER} (the replay buffer) is missing")
         else:
             legacy = _legacy_error(out)
             if legacy is not None:
@@ -423,7 +441,7 @@ class _Run:
         """SAC's buffer, then ``policy.pt`` (the commit), then ``metrics.csv`` (a copy of its rows);
         a network whose weights are no longer finite is never saved: the run diverged."""
         _check_finite(model, len(rows))
-        if self.cfg["baselines"]["algo"] == "sac":
+        if self.cfg["baselines"]["algo"] in configs.OFF_POLICY:
             save_buffer(self.out / BUFFER, model)
         save_checkpoint(self.out / CHECKPOINT, model, self.vec, rows, self.phases(),
                         round(self.wall + time.perf_counter() - self.t_start, 3))
@@ -491,7 +509,7 @@ def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started
         run = _Run(cfg, out, vec)
         if state is not None:
             restore(model, vec, state, out / CHECKPOINT)
-            if cfg["baselines"]["algo"] == "sac":
+            if cfg["baselines"]["algo"] in configs.OFF_POLICY:
                 load_buffer(out / BUFFER, model)
             rows, done, run.wall = list(state["rows"]), state["timesteps"], state["wall_s"]
             model.set_random_seed((cfg["seed"] + done) % configs.SEED_LIMIT)
@@ -547,16 +565,23 @@ def evaluate(cfg: dict, model, vec, d: int) -> tuple[dict, dict]:
     its metrics and its trajectory."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    env, repeat = _reach_env(cfg), cfg["baselines"]["action_repeat"]
+    b = cfg["baselines"]
+    env, repeat = _reach_env(cfg), b["action_repeat"]
     normalize = vec.normalize_obs if isinstance(vec, VecNormalize) else (lambda o: o)
+    agent_view = ExcitationIncrements(env, b["increment"]) if b["algo"] == "dqn" else None
     try:
         if cfg["task"]["phased"]:
             env.set_phase(d)
-        obs, _ = env.reset(seed=cfg["seed"])
+        obs, _ = (agent_view or env).reset(seed=cfg["seed"])
+        if agent_view is not None:
+            obs = obs[:-agent_view.muscles]
         rows, truncated, step = [obs], False, 0
         while not truncated:
             if step % repeat == 0:
-                action = model.predict(normalize(obs[None]), deterministic=True)[0][0]
+                seen = obs if agent_view is None else agent_view.observe(obs)
+                action = model.predict(normalize(seen[None]), deterministic=True)[0][0]
+                if agent_view is not None:  # the discrete increment, as the excitations it commands
+                    action = agent_view.action(action)
             obs, _, _, truncated, info = env.step(action)
             rows.append(obs)
             step += 1
