@@ -32,13 +32,21 @@ def test_model_numbers_match_the_paper(physics):
     np.testing.assert_allclose(physics.hand_position(), [0.6, 0.0], atol=1e-12)
 
 
+def _eq8(physics):
+    """r1..r4 of eq. 8, each muscle about its own joint: the non-zero entries of the (4, 2) matrix."""
+    r, spans = physics.moment_arms(), physics.muscle_spans()
+    assert r.shape == spans.shape == (len(MUSCLES), 2) and (spans.sum(axis=1) == 1).all()
+    assert (r[~spans] == 0).all()  # each muscle crosses its own joint only
+    return r[spans]
+
+
 def test_moment_arms_equal_eq9_over_the_joint_range(physics):
     geometry = Geometry.from_model(physics.model)
     worst_r = worst_len = 0.0
     for th1 in np.linspace(-0.3, 1.5, 13):
         for th2 in np.linspace(0.0, 2.5, 13):
             physics.set_joint_angles((th1, th2))
-            worst_r = max(worst_r, np.abs(physics.moment_arms() - geometry.moment_arms(th1, th2)).max())
+            worst_r = max(worst_r, np.abs(_eq8(physics) - geometry.moment_arms(th1, th2)).max())
             tendons = [physics.model.ptr.actuator_trnid[physics.model.ptr.actuator(n).id, 0] for n in MUSCLES]
             worst_len = max(worst_len, np.abs(physics.data.ten_length[tendons] - geometry.lengths(th1, th2)).max())
     assert worst_r < 1e-9
@@ -47,7 +55,7 @@ def test_moment_arms_equal_eq9_over_the_joint_range(physics):
 
 def test_moment_arm_signs(physics):
     physics.set_joint_angles((0.6, 1.0))
-    r = physics.moment_arms()
+    r = _eq8(physics)
     assert r[0] > 0 and r[1] < 0 and r[2] > 0 and r[3] < 0  # flexors positive, extensors negative
 
 
@@ -68,10 +76,11 @@ def test_generalized_forces_are_tendon_forces_times_moment_arms(physics):
         physics.set_excitation(_excitation(k))
         physics.step()
     physics.forward()  # qfrc_actuator at the current state
-    force, r = physics.tendon_forces(), physics.moment_arms()
+    force, r = physics.tendon_forces(), _eq8(physics)
     assert (force > 0).all()
     expected = [force[0] * r[0] + force[1] * r[1], force[2] * r[2] + force[3] * r[3]]
     np.testing.assert_allclose(physics.joint_torques(), expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(physics.joint_torques(), physics.moment_arms().T @ force, rtol=1e-12, atol=1e-12)
     qfrc = physics.data.qfrc_actuator
     dofs = [physics.model.ptr.joint(n).dofadr[0] for n in ("elbow_upper", "elbow_lower")]
     # both elbow halves see τ'2 (to within the bisector constraint's tiny violation)
@@ -206,6 +215,6 @@ def test_muscles_hold_the_arm_in_the_workspace(physics):
     physics.set_joint_angles((1.2, 0.3))
     physics.forward()  # at rest, qfrc_bias is the gravity torque
     tau = physics.data.qfrc_bias[physics.model.ptr.joint("shoulder").dofadr[0]]
-    r1 = physics.moment_arms()[0]
+    r1 = _eq8(physics)[0]
     assert tau > 5.0  # gravity torque to hold, N·m
     assert tau / r1 < 0.6 * params[0].max_isometric_force

@@ -100,12 +100,15 @@ def test_joint_torques_are_moment_arms_times_forces(arm26):
     np.testing.assert_allclose(arm26.joint_torques(), expected, rtol=1e-9, atol=1e-9)
 
 
-def test_paper_arm_matrix_holds_its_eq8_moment_arms():
+def test_paper_arm_moment_arms_are_the_matrix_of_every_model():
+    """moment_arms() means the same for every model: (N, M), muscle i about coordinate j; the paper
+    arm's eq. 8 r1..r4 are the entries where a muscle crosses a joint (test_arm.py checks them)."""
     paper = load_physics()
     paper.set_joint_angles((0.5, 1.0))
-    matrix, own = paper.moment_arm_matrix(), paper.moment_arms()
-    np.testing.assert_array_equal(matrix[paper.muscle_spans()], own)
-    assert (matrix[~paper.muscle_spans()] == 0).all()
+    r = paper.moment_arms()
+    assert r.shape == (len(paper.muscle_names()), len(paper.joint_names()))
+    np.testing.assert_array_equal(r, paper.moment_arm_matrix())
+    assert (r[~paper.muscle_spans()] == 0).all() and (r[paper.muscle_spans()] != 0).all()
 
 
 def _broken(tmp_path, old, new):

@@ -115,9 +115,10 @@ class Geometry:
 class Physics(model.Physics):
     """The paper arm, with named helpers in the paper's terms. Muscle order: :data:`MUSCLES`.
 
-    The accessors of :class:`ptl_mj.physics.model.Physics` with one exception kept from before:
-    :meth:`moment_arms` is eq. 8's (4,) vector, each muscle about its own joint;
-    :meth:`~ptl_mj.physics.model.Physics.moment_arm_matrix` is the (4, 2) matrix of every model."""
+    The accessors of :class:`ptl_mj.physics.model.Physics`, with the same shapes and meanings:
+    :meth:`~ptl_mj.physics.model.Physics.moment_arms` is the (N, M) matrix, here (4, 2), zero
+    where a muscle does not cross a joint. Eq. 8's r1..r4 (each muscle about its own joint) are
+    its non-zero entries, ``moment_arms()[muscle_spans()]``."""
 
     @property
     def ids(self) -> ArmIds:
@@ -147,18 +148,6 @@ class Physics(model.Physics):
     def hand_position(self) -> np.ndarray:
         """(x, z) of the hand in m, shoulder at the origin, x forward, z up."""
         return self.data.site_xpos[self.ids.hand_site][[0, 2]].copy()
-
-    def moment_arms(self) -> np.ndarray:
-        """r1..r4 in m from MuJoCo's tendon Jacobian, signed as eq. 8 (r = −∂L/∂θ)."""
-        m, d = self.model.ptr, self.data.ptr
-        jac = np.zeros((m.ntendon, m.nv))
-        mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
-        dofs = self.ids.dof
-        tendons = [m.actuator_trnid[i, 0] for i in self.ids.muscles]
-        r = np.empty(4)
-        for k, t in enumerate(tendons):
-            r[k] = -jac[t, dofs[0]] if k < 2 else -(jac[t, dofs[1]] + jac[t, dofs[2]]) / 2
-        return r
 
     def joint_torques(self) -> np.ndarray:
         """Muscles' generalized forces on (θ1, θ2) in N·m, from ``qfrc_actuator`` (τ' of eq. 8)."""

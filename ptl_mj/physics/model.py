@@ -266,11 +266,16 @@ class Physics(dm_mujoco.Physics):
         self.forward()
 
     def moment_arms(self) -> np.ndarray:
-        """(N, M) moment arms r_ij = −∂L_i/∂θ_j in m (rad⁻¹) from MuJoCo's tendon Jacobian."""
+        """(N, M) moment arms r_ij = −∂L_i/∂θ_j in m (per rad; for a slide joint, unitless) of muscle
+        i (:meth:`muscle_names` order) about coordinate j (:meth:`joint_names` order), from MuJoCo's
+        tendon Jacobian at the current pose. The same shape and meaning for every model, the paper
+        arm included ((4, 2): eq. 8's r1..r4 are its entries where :meth:`muscle_spans` is true);
+        zero where a muscle does not cross a joint. A coordinate of several tied joints (the paper
+        arm's elbow) gets the mean over its joints. Joint torques are ``moment_arms().T @ tendon_forces()``."""
         return self.moment_arm_matrix()
 
     def moment_arm_matrix(self) -> np.ndarray:
-        """(N, M) moment arms r_ij = −∂L_i/∂θ_j in m, every model (also the paper arm)."""
+        """The same as :meth:`moment_arms` (the (N, M) matrix), under the name it had first."""
         m, d = self.model.ptr, self.data.ptr
         ids = self.model_ids
         jac = np.zeros((m.ntendon, m.nv))
