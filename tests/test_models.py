@@ -234,6 +234,102 @@ def test_a_trained_run_renders_with_every_muscle(tmp_path, model, monkeypatch):
         assert (low != high).any()  # every tendon coloured by its activation
 
 
+@pytest.mark.parametrize("model", ["arm26", str(OWN)])
+def test_one_frame_shows_the_target_marker_and_a_panel_bar_per_muscle(model, monkeypatch):
+    """Off screen, one picture: no ghost arm in these models, so the target posture's hand is marked
+    (the preset's ``ghost``); the side panel has one bar per muscle of the model, in its order."""
+    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "osmesa"))
+    from ptl_mj.viz import presets
+    from ptl_mj.viz.gl import require_gl
+
+    require_gl()
+    from ptl_mj.viz import overlay, render
+    from ptl_mj.viz.scene import ArmView
+
+    size = {"width": 320, "height": 240, "samples": 0, "target_path": False, "hand_trail": False}
+    shown, hidden = (presets.from_dict({**size, "ghost": ghost}, name="one") for ghost in (True, False))
+    pictures = []
+    for preset in (shown, hidden):
+        with ArmView(preset, 240, 320, model=model) as view:
+            assert not view.ghost
+            names, joints = view.muscle_names(), view.joint_names()
+            lo, hi = view.physics.joint_range().T
+            theta, target = lo + 0.3 * (hi - lo), lo + 0.6 * (hi - lo)
+            pictures.append(view.draw(theta, target, np.full(len(names), 0.5)))
+            hand = view.hand_at(np.array([theta, target]))
+    assert pictures[0].shape == (240, 320, 3) and (pictures[0] != pictures[1]).any()  # the marker
+    n, m = len(names), len(joints)
+    steps = n + 1  # sample 0: every activation 0; sample i + 1: muscle i's alone 1 (nothing else moves)
+    traj = {"t": np.zeros(steps), "theta": np.tile(theta, (steps, 1)), "theta_target": np.tile(target, (steps, 1)),
+            "theta_precise": np.tile(target, (steps, 1)), "activation": np.vstack([np.zeros(n), np.eye(n)]),
+            "d": 1, "task": "reach_stable"}
+    def hand_at(angles):  # the arm holds still at theta, the target at target
+        return np.where(np.isclose(angles, theta).all(axis=-1)[:, None], hand[0], hand[1])
+
+    motion = render.Motion.from_trajectory(traj, "one", hand_at, names, joints)
+    assert motion.muscles == names and motion.joints == joints and motion.theta.shape == (steps, m)
+    panel = overlay.Panel(motion, 320, 480)
+    rest = panel.draw(0)
+    rows = [np.flatnonzero((panel.draw(i + 1) != rest).any(axis=(1, 2))) for i in range(n)]
+    assert all(len(r) for r in rows) and all(a.max() < b.min() for a, b in zip(rows, rows[1:]))  # n bars, top down
+    with pytest.raises(ValueError, match=f"the model has {n}"):
+        render.Motion.from_trajectory({**traj, "activation": traj["activation"][:, :-1]}, "one", hand_at, names,
+                                      joints)
+    assert len(set(overlay.short_names(names))) == n  # the compare view's labels tell the muscles apart
+
+
+# -- figures
+
+@pytest.mark.parametrize("model", ["arm26", str(OWN)])
+def test_figures_of_a_models_runs_take_the_method_from_the_config_and_draw_every_muscle(tmp_path, model,
+                                                                                         monkeypatch):
+    """Runs named as an experiment names them on another model (``arm26_ptl_noise``, in folders whose
+    names say nothing) make Figs. 6-9 with every muscle and joint of the model."""
+    from ptl_mj.viz import figures
+
+    for name, method, seeds in (("m_qnet", "qnet", (0,)), ("m_ptl_noise", "ptl_noise", (0, 1))):
+        for seed in seeds:
+            cfg = {**small(model, method=method), "name": name, "seed": seed}
+            train.train(cfg, tmp_path / "runs" / f"run{method[0]}{seed}", progress=False)
+    drawn = {}
+    save = figures._save
+    monkeypatch.setattr(figures, "_save", lambda fig, path: drawn.setdefault(path.name, fig) and save(fig, path))
+    written = figures.make_figures([tmp_path / "runs"], tmp_path / "figs")
+    assert {p.name for p in written} == {"fig6_error.png", "fig7_allowed_error.png", "fig8_excitation_force.png",
+                                         "fig9_postures.png", figures.PROVENANCE}
+    assert "runp0, runp1, runq0" in (tmp_path / "figs" / figures.PROVENANCE).read_text()  # its runs, by folder
+    physics = load_physics(model)
+    muscles, joints = physics.muscle_names(), physics.joint_names()
+    physics.free()
+    error = drawn["fig6_error.png"].axes[0]
+    assert [line.get_label() for line in error.get_lines()] == ["Q-network (n=1)", "PTL + noise (n=2)"]
+    assert error.get_title().endswith(Path(model).name)  # the model under the title; no paper reference line
+    excitation, force = drawn["fig8_excitation_force.png"].axes
+    assert "runp0" in excitation.get_title()  # the showcase: the first PTL-with-noise run
+    for ax in (excitation, force):
+        assert [line.get_label() for line in ax.get_lines()] == [m.replace("_", " ") for m in muscles]
+    angles = drawn["fig9_postures.png"].axes[1]
+    assert [line.get_label() for line in angles.get_lines()][2::3] == [
+        f"θ{j + 1} {n}, learned" for j, n in enumerate(joints)]
+
+
+def test_figure_curves_are_the_groups_methods_with_the_paper_groups_labels_and_colours():
+    from types import SimpleNamespace
+
+    from ptl_mj.viz import figures
+
+    def group(method):
+        return [SimpleNamespace(method=method)]
+
+    paper = {"ptl_noise": group("ptl_noise"), "qnet": group("qnet"), "p2p_stable": group("ptl_noise"),
+             "ppo": group("ppo")}
+    assert [(c.name, c.label, c.color) for c in figures.method_curves(paper)] == [
+        ("qnet", "Q-network", "tab:gray"), ("ptl_noise", "PTL + noise", "tab:red"), ("ppo", "PPO", "tab:olive")]
+    variants = figures.method_curves({"ptl_noise_b": group("ptl_noise"), "ptl_noise_a": group("ptl_noise")})
+    assert [c.label for c in variants] == ["PTL + noise (ptl_noise_a)", "PTL + noise (ptl_noise_b)"]
+    assert len({c.color for c in variants}) == 2
+
+
 # -- the source: nothing above the model layer knows the paper arm's muscles or their count
 
 PACKAGE = ROOT / "ptl_mj"

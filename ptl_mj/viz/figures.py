@@ -1,21 +1,27 @@
 """The paper's figures from saved runs: ``python -m ptl_mj.figures RUN_DIR [RUN_DIR ...] --out DIR``.
 
 A RUN_DIR is a training run (``metrics.csv``, ``config.toml``, ``trajectory.npz``) or a folder
-of runs (an experiment's output, e.g. ``results/paper``). Runs are grouped by their config's
-name; groups named after the paper's four methods make Figs. 6-9, ``p2p_stable`` and
-``p2p_unstable`` Figs. 10-11. Written (PNG):
+of runs (an experiment's output, e.g. ``results/paper`` or ``results/arm26``). Runs are grouped
+by their config's ``name``; a group's method is its config's ``method`` (a ``ptl_mj.baselines``
+run's: its algorithm, ``_phased`` with phased targets), never the directory's name. Groups of the
+paper's four methods (and of the baselines) make Figs. 6-9, whatever their names (``ptl_noise``,
+``arm26_ptl_noise``, ...); ``p2p_stable`` and ``p2p_unstable`` (the paper experiment's single runs)
+Figs. 10-11. The runs must be of one model (their configs' ``model``): its muscles and joints, in
+its order, are what Figs. 8-11 draw. Written (PNG):
 
 - ``fig6_error.png``: mean hand error vs iteration, median and interquartile band over seeds;
 - ``fig7_allowed_error.png``: allowed error ē_T (eq. 14) and phase d vs iteration;
-- ``fig8_excitation_force.png``: u_i(t) and F_i^T(t) of the final iteration (first PTL-with-noise run);
+- ``fig8_excitation_force.png``: u_i(t) and F_i^T(t) of every muscle, final iteration (first
+  PTL-with-noise run);
 - ``fig9_postures.png``: arm postures during the final iteration against the precise trajectory,
-  and θ1(t), θ2(t) against it;
+  and every joint's θ_j(t) against it;
 - ``fig10_p2p_stable.png``, ``fig11_p2p_unstable.png``: the point-to-point runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -36,6 +42,8 @@ LABELS = {"qnet": "Q-network", "qnet_noise": "Q-network + noise", "ptl": "PTL", 
           "ppo": "PPO", "ppo_phased": "PPO, phased targets", "sac": "SAC", "sac_phased": "SAC, phased targets"}
 COLORS = {"qnet": "tab:gray", "qnet_noise": "tab:orange", "ptl": "tab:blue", "ptl_noise": "tab:red",
           "ppo": "tab:olive", "ppo_phased": "tab:green", "sac": "tab:pink", "sac_phased": "tab:purple"}
+SINGLE = ("p2p_stable", "p2p_unstable")  # the paper experiment's single runs (Figs. 10-11), by name
+PAPER_ARM = "arm"  # the model whose error the paper reports (Fig. 6's reference line)
 
 
 class Run:
@@ -52,9 +60,20 @@ class Run:
             raise ValueError(f"{path / 'metrics.csv'} has no iterations")
         self.metrics = {k: np.array([r[k] for r in rows]) for k in rows[0]}
         self.name = self.config["name"]
+        self.method = _method_of(self.config)
+        self.model = str(self.config.get("model") or self.config.get("task", {}).get("model", PAPER_ARM))
 
     def trajectory(self):
         return load_trajectory(self.path / "trajectory.npz")
+
+
+def _method_of(config) -> str:
+    """The run's method: a training config's ``method``; a ``ptl_mj.baselines`` config's algorithm,
+    ``_phased`` when its task has phased targets (the name that command gives such a run)."""
+    if "baselines" in config:
+        algo = str(config["baselines"].get("algo", config["name"]))
+        return f"{algo}_phased" if config.get("task", {}).get("phased") else algo
+    return str(config["method"])
 
 
 def find_runs(paths) -> list[Run]:
@@ -82,26 +101,60 @@ def _band(ax, runs, key, color, label, scale=1.0):
         ax.fill_between(it, q1, q3, color=color, alpha=0.25, linewidth=0)
 
 
-def fig_error(groups, out):
+@dataclasses.dataclass(frozen=True)
+class Curve:
+    """One group of runs in Figs. 6-7: its runs (one config name), method, legend label and colour."""
+
+    name: str
+    runs: list
+    method: str
+    label: str
+    color: str
+
+
+def method_curves(groups: dict) -> list[Curve]:
+    """The groups of Figs. 6-9 (those whose method is one of :data:`METHODS` or :data:`BASELINES`,
+    but not the single runs :data:`SINGLE`), in the order of the methods, then by name. A method
+    that only one group has gets its label and colour; several groups of one method (e.g. the
+    variants of ``results/variants``) are told apart by their names and the colour cycle."""
+    order = METHODS + BASELINES
+    chosen = sorted(((name, runs) for name, runs in groups.items()
+                     if name not in SINGLE and runs[0].method in order),
+                    key=lambda item: (order.index(item[1][0].method), item[0]))
+    shared = {m for m in order if sum(runs[0].method == m for _, runs in chosen) > 1}
+    curves = []
+    for k, (name, runs) in enumerate(chosen):
+        m = runs[0].method
+        curves.append(Curve(name, runs, m, f"{LABELS[m]} ({name})" if m in shared else LABELS[m],
+                            f"C{k % 10}" if m in shared else COLORS[m]))
+    return curves
+
+
+def _model_title(title: str, model: str) -> str:
+    """A figure's title; for a model other than the paper arm, the model on a second line."""
+    return title if model == PAPER_ARM else f"{title}\n{Path(model).name}"
+
+
+def fig_error(curves, out, model=PAPER_ARM):
     fig, ax = _figure(figsize=(7, 4.2))
-    for m in METHODS + BASELINES:
-        if m in groups:
-            _band(ax, groups[m], "mean_hand_error_cm", COLORS[m], LABELS[m])
-    ax.axhline(0.746, color="k", lw=0.8, ls=":", label="paper, PTL + noise (0.746 cm)")
+    for c in curves:
+        _band(ax, c.runs, "mean_hand_error_cm", c.color, c.label)
+    if model == PAPER_ARM:  # the paper's number is its own arm's
+        ax.axhline(0.746, color="k", lw=0.8, ls=":", label="paper, PTL + noise (0.746 cm)")
     ax.set(yscale="log", xlabel="iteration", ylabel="mean hand error (cm)",
-           title="Fig. 6: error against the precise trajectory (median, IQR over seeds)")
+           title=_model_title("Fig. 6: error against the precise trajectory (median, IQR over seeds)", model))
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, which="both")
     return _save(fig, out / "fig6_error.png")
 
 
-def fig_allowed(groups, out):
+def fig_allowed(curves, out, model=PAPER_ARM):
     fig, (ax1, ax2) = _figure(2, 1, figsize=(7, 6), sharex=True)
-    for m in METHODS + BASELINES:
-        if m in groups:
-            _band(ax1, groups[m], "allowed_error", COLORS[m], LABELS[m])
-            _band(ax2, groups[m], "d", COLORS[m], LABELS[m])
-    ax1.set(ylabel="allowed error ē_T (rad)", title="Fig. 7: allowed error and phase (median, IQR over seeds)")
+    for c in curves:
+        _band(ax1, c.runs, "allowed_error", c.color, c.label)
+        _band(ax2, c.runs, "d", c.color, c.label)
+    ax1.set(ylabel="allowed error ē_T (rad)",
+            title=_model_title("Fig. 7: allowed error and phase (median, IQR over seeds)", model))
     ax2.set(yscale="log", xlabel="iteration", ylabel="phase d (steps)")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
@@ -110,7 +163,7 @@ def fig_allowed(groups, out):
 
 
 def fig_excitation(run: Run, out, muscles):
-    """Fig. 8: ``muscles`` the model's muscle names."""
+    """Fig. 8: one line per muscle, ``muscles`` the model's muscle names (in its order)."""
     traj = run.trajectory()
     t = traj["t"]
     fig, (ax1, ax2) = _figure(2, 1, figsize=(7, 6), sharex=True)
@@ -122,12 +175,13 @@ def fig_excitation(run: Run, out, muscles):
     ax2.set(xlabel="time (s)", ylabel="tendon force F^T (N)")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, ncol=2)
+        ax.legend(fontsize=8, ncol=2 if len(muscles) <= 4 else 3)
     return _save(fig, out / "fig8_excitation_force.png")
 
 
 def _arm_points(physics, theta):
-    """The arm's chain (the paper arm: shoulder, elbow and hand) in the x-z plane, m, at ``theta``."""
+    """The arm's chain (its joints' anchors, then the hand; the paper arm: shoulder, elbow and hand)
+    in the x-z plane, m, at ``theta``."""
     points = physics.kinematics.points(theta)
     return points if points.shape[1] == 2 else points[:, [0, 2]]
 
@@ -147,15 +201,14 @@ def fig_motion(physics, run: Run, path, title):
         ax1.plot(q[:, 0], q[:, 1], "-", color="tab:green", alpha=0.5, lw=3, label="precise" if k == 0 else None)
         ax1.plot(p[:, 0], p[:, 1], "o-", color=(0.8 * (1 - shade), 0.1, 0.6 * shade),
                  lw=1.5, ms=3, label="learned" if k == 0 else None)
-        ax1.annotate(f"{t[idx]:.0f} s", p[2], fontsize=7, xytext=(3, -8), textcoords="offset points")
+        ax1.annotate(f"{t[idx]:.0f} s", p[-1], fontsize=7, xytext=(3, -8), textcoords="offset points")
     hand, ref = physics.hand_at(theta), physics.hand_at(precise)
     ax1.plot(_xz(ref)[:, 0], _xz(ref)[:, 1], color="tab:green", lw=0.8, ls="--")
     ax1.plot(_xz(hand)[:, 0], _xz(hand)[:, 1], color="k", lw=0.6)
     ax1.set(aspect="equal", xlabel="x (m)", ylabel="z (m)", title="postures (every 2 s) and hand path")
     ax1.legend(fontsize=8, loc="lower left")
     ax1.grid(alpha=0.3)
-    names = (("θ1 shoulder", "θ2 elbow") if isinstance(physics, ptl_arm.Physics)
-             else [f"θ{j + 1} {n}" for j, n in enumerate(physics.joint_names())])
+    names = [f"θ{j + 1} {n}" for j, n in enumerate(physics.joint_names())]  # the paper arm: shoulder, elbow
     for j, name in enumerate(names):
         c = f"C{j}" if len(names) > 2 else ("tab:blue", "tab:red")[j]
         ax2.plot(t, precise[:, j], color=c, ls="--", lw=1, label=f"{name}, precise")
@@ -203,10 +256,10 @@ def make_figures(paths, out) -> list[Path]:
 def _physics_of(runs):
     """The physics of the runs' model (their configs' ``model``; a baselines run's ``[task] model``,
     the paper arm's if none); runs of different models are an error."""
-    found = sorted({str(r.config.get("model") or r.config.get("task", {}).get("model", "arm")) for r in runs})
+    found = sorted({r.model for r in runs})
     if len(found) > 1:
         raise ValueError(f"the runs are of different models ({', '.join(found)}): make figures per model")
-    if found[0] == "arm":
+    if found[0] == PAPER_ARM:
         return load_physics(cls=ptl_arm.Physics)
     return models.load_physics(found[0], cls=ptl_arm.ModelPhysics)
 
@@ -225,21 +278,24 @@ def write_provenance(runs, path: Path) -> Path:
 
 def _figures(physics, groups, out) -> list[Path]:
     written = []
-    if any(m in groups for m in METHODS + BASELINES):
-        written += [fig_error(groups, out), fig_allowed(groups, out)]
-        showcase = next((groups[m][0] for m in ("ptl_noise", "ptl", "qnet_noise", "qnet") + BASELINES[::-1]
-                         if m in groups), None)
+    curves = method_curves(groups)
+    if curves:
+        model = curves[0].runs[0].model
+        written += [fig_error(curves, out, model), fig_allowed(curves, out, model)]
+        showcase = next(c.runs[0] for m in ("ptl_noise", "ptl", "qnet_noise", "qnet") + BASELINES[::-1]
+                        for c in curves if c.method == m)
         written.append(fig_excitation(showcase, out, physics.muscle_names()))
         written.append(fig_motion(physics, showcase, out / "fig9_postures.png",
                                   f"Fig. 9: final iteration of {showcase.path.name}"))
-    for name, fig_no in (("p2p_stable", 10), ("p2p_unstable", 11)):
+    for name, fig_no in zip(SINGLE, (10, 11)):
         if name in groups:
             written.append(fig_motion(physics, groups[name][0], out / f"fig{fig_no}_{name}.png",
                                       f"Fig. {fig_no}: point-to-point from the "
                                       f"{name.split('_')[1]} start ({groups[name][0].path.name})"))
     if not written:
-        raise ValueError(f"no run is one of {', '.join(METHODS + BASELINES)}, p2p_stable or p2p_unstable: "
-                         f"found {', '.join(sorted(groups))}")
+        found = ", ".join(f"{name} ({runs[0].method})" for name, runs in sorted(groups.items()))
+        raise ValueError(f"no run's method is one of {', '.join(METHODS + BASELINES)}, and none is "
+                         f"{' or '.join(SINGLE)}: found {found}")
     return written
 
 

@@ -16,15 +16,29 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from ptl_mj.physics.names import MUSCLES
 from ptl_mj.viz.scene import activation_rgb
 
-_SHORT = dict(zip(MUSCLES, ("SF", "SE", "EF", "EE")))  # the paper arm's muscles in two letters
 
+def short_names(muscles) -> tuple[str, ...]:
+    """The model's muscle names in a few letters each: the initials of a name of several words (the
+    paper arm's ``shoulder_flexor`` … ``elbow_extensor``: SF, SE, EF, EE), else its first four
+    letters (Arm26's BIClong: BICl), one more at a time while two of them are alike (TRIlo, TRIla)."""
+    muscles = tuple(muscles)
 
-def _short(name: str) -> str:
-    """A muscle's name in a few letters (the paper arm's: SF, SE, EF, EE)."""
-    return _SHORT.get(name, name[:4])
+    def short(name, size):
+        words = [w for w in name.split("_") if w]
+        return "".join(w[0] for w in words).upper() if len(words) > 1 else name[:size]
+
+    sizes = [4] * len(muscles)
+    out = [short(n, 4) for n in muscles]
+    while True:
+        grow = [i for i, s in enumerate(out) if out.count(s) > 1 and sizes[i] < len(muscles[i])
+                and short(muscles[i], sizes[i] + 1) != s]
+        if not grow:
+            return tuple(out)
+        for i in grow:
+            sizes[i] += 1
+            out[i] = short(muscles[i], sizes[i])
 _INK, _MUTED, _PAPER, _GRID = (25, 25, 30), (95, 95, 105), (248, 248, 250), (215, 215, 222)
 _ASCII = str.maketrans({"θ": "theta", "−": "-", "·": "."})
 
@@ -180,7 +194,7 @@ def text_box(image: np.ndarray, motion, k: int) -> np.ndarray:
     for i, x in enumerate(lines):
         _text(d, (pad, pad + line * (i + 1)), x, f_body)
     top = pad + line * 3 + round(2 * s)
-    for i, (name, a) in enumerate(zip(map(_short, motion.muscles), now["a"])):
+    for i, (name, a) in enumerate(zip(short_names(motion.muscles), now["a"])):
         x = pad + i * round(34 * s)
         d.rectangle([x, top, x + round(30 * s), top + round(14 * s)], fill=activation_rgb255(a))
         _text(d, (x + round(15 * s), top + round(7 * s)), name, font(round(9 * s), True), (255, 255, 255), "mm")

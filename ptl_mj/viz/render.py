@@ -25,7 +25,6 @@ import time
 import numpy as np
 
 from ptl_mj.files import atomic_output
-from ptl_mj.physics import names
 from ptl_mj.progress import Progress
 from ptl_mj.viz import gl, presets, video
 from ptl_mj.viz.sources import load_source
@@ -47,13 +46,14 @@ class Motion:
     error_deg: np.ndarray  # (T+1, M) θ_T − θ in degrees
     hand_error_cm: np.ndarray  # (T+1,) hand to the target posture's hand
     path_error_cm: np.ndarray  # (T+1,) hand to the precise trajectory's hand
-    muscles: tuple[str, ...] = names.MUSCLES  # the model's names (the defaults: the paper arm's)
-    joints: tuple[str, ...] = names.COORDINATES
+    muscles: tuple[str, ...]  # (N,) the model's muscle names, in its order (the physics' muscle_names())
+    joints: tuple[str, ...]  # (M,) its joint coordinates (joint_names())
 
     @classmethod
-    def from_trajectory(cls, traj: dict, label: str, hand_at, muscles=None, joints=None) -> "Motion":
+    def from_trajectory(cls, traj: dict, label: str, hand_at, muscles, joints) -> "Motion":
         """``traj`` in :mod:`ptl_mj.suite.rollout`'s format; ``hand_at(theta)`` gives the hand in m;
-        ``muscles``, ``joints``: the model's names (default the paper arm's)."""
+        ``muscles``, ``joints``: the model's names (:class:`ptl_mj.viz.scene.ArmView` gives them),
+        one per column of ``activation`` and of ``theta``."""
         arrays = {k: np.asarray(traj[k], float) for k in ("t", "theta", "theta_target", "theta_precise",
                                                           "activation")}
         for key, value in arrays.items():
@@ -61,13 +61,17 @@ class Motion:
                 bad = int(np.flatnonzero(~np.isfinite(value).reshape(len(value), -1).all(axis=1))[0])
                 raise ValueError(f"{label}: {key} is not finite at sample {bad}")
         theta, target = arrays["theta"], arrays["theta_target"]
+        muscles, joints = tuple(muscles), tuple(joints)
+        for key, names in (("activation", muscles), ("theta", joints)):
+            if arrays[key].ndim != 2 or arrays[key].shape[1] != len(names):
+                raise ValueError(f"{label}: {key} has shape {arrays[key].shape}, but the model has "
+                                 f"{len(names)} ({', '.join(names)})")
         hand, path = hand_at(theta), hand_at(arrays["theta_precise"])
-        names = {k: tuple(v) for k, v in (("muscles", muscles), ("joints", joints)) if v is not None}
         return cls(label=label, task=str(traj.get("task", "")), d=int(traj.get("d", 0)), t=arrays["t"],
                    theta=theta, theta_target=target, activation=arrays["activation"], hand=hand, path=path,
                    error_deg=np.degrees(target - theta),
                    hand_error_cm=100 * np.linalg.norm(hand_at(target) - hand, axis=-1),
-                   path_error_cm=100 * np.linalg.norm(path - hand, axis=-1), **names)
+                   path_error_cm=100 * np.linalg.norm(path - hand, axis=-1), muscles=muscles, joints=joints)
 
 
 def frame_indices(t, fps: float, end: float | None = None) -> np.ndarray:

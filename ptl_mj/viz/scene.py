@@ -23,7 +23,7 @@ LOW_RGB = np.array([0.12, 0.32, 0.88])  # activation 0
 HIGH_RGB = np.array([0.90, 0.10, 0.08])  # activation 1
 PATH_RGBA = np.array([0.15, 0.65, 0.25, 0.9], np.float32)
 TRAIL_RGBA = np.array([0.10, 0.25, 0.75, 0.9], np.float32)
-_GHOST = ("target_upper_arm", "target_forearm")
+_GHOST = (names.TARGET_UPPER_ARM, names.TARGET_FOREARM)  # the paper arm's ghost: its geoms (and bodies)
 _MAX_TRAIL = 120  # line segments per path (each costs render time)
 
 
@@ -49,7 +49,9 @@ class ArmView:
         self.physics = (load_physics(cls=Physics) if model in (None, "arm")
                         else models.load_physics(model, cls=ModelPhysics))
         m = self.physics.model.ptr
-        self.ghost = all(_has(m.geom, n) for n in _GHOST) and _has(m.site, names.TARGET_HAND)
+        # the ghost arm, where the physics can pose it (the paper arm's); else a marker at the target hand
+        self.ghost = (isinstance(self.physics, Physics) and all(_has(m.geom, n) for n in _GHOST)
+                      and _has(m.site, names.TARGET_HAND))
         try:
             self.camera = m.camera(preset.camera).id
         except KeyError:

@@ -5,8 +5,9 @@ default), OpenSim's Arm26 (``--model arm26``) or an MJCF file of one's own (``--
 give ``--goal`` for it) driven by a policy:
 ``zero`` (all excitations 0), ``random`` (uniform excitations in [0, 1) from a seeded RNG) or
 the path of a learner checkpoint (loaded with ``ptl_mj.learn.learner.load_policy``; its task and task
-arguments are used unless ``--task``/``--duration`` say otherwise). The translucent green ghost
-arm shows the current phased target posture θ_T(t); the red lines are the muscles.
+arguments are used unless ``--task``/``--duration`` say otherwise). On the paper arm the translucent
+green ghost arm shows the current phased target posture θ_T(t); the red lines are the muscles,
+as many as the model has.
 
 The window needs a display: on a machine without one, run it under Xvfb, e.g.
 ``xvfb-run -a python -m ptl_mj.viewer``. The simulation starts running (``--paused``: paused);
@@ -19,6 +20,7 @@ Esc returns to the free camera.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import os
 import sys
@@ -37,44 +39,55 @@ class ViewerError(RuntimeError):
     """The viewer cannot start (no display, wrong OpenGL backend, no learner)."""
 
 
+@functools.lru_cache(maxsize=1)
 def _paper_arm_muscles() -> int:
-    from ptl_mj.physics import names
+    """How many muscles the paper arm has, read from its model (``models/arm.xml``)."""
+    from ptl_mj.physics import load_physics
 
-    return len(names.MUSCLES)
+    physics = load_physics()
+    try:
+        return len(physics.muscle_names())
+    finally:
+        physics.free()
 
 
 class ZeroPolicy:
-    """Every excitation 0, for ``muscles`` muscles (default: the paper arm's; the viewer sets its model's)."""
+    """Every excitation 0, for ``muscles`` muscles (the viewer sets its model's; None: the paper arm's,
+    read from its model at the first call)."""
 
     def __init__(self, muscles: int | None = None):
-        self.muscles = muscles or _paper_arm_muscles()
+        self.muscles = muscles
 
     def __call__(self, time_step) -> np.ndarray:
-        return np.zeros(self.muscles)
+        return np.zeros(self.muscles or _paper_arm_muscles())
 
 
 class RandomPolicy:
-    """Excitations drawn uniformly from [0, 1) at every step, from a seeded RNG, for ``muscles`` muscles."""
+    """Excitations drawn uniformly from [0, 1) at every step, from a seeded RNG, for ``muscles`` muscles
+    (as :class:`ZeroPolicy`)."""
 
     def __init__(self, seed=None, muscles: int | None = None):
         self._rng = np.random.default_rng(seed)
-        self.muscles = muscles or _paper_arm_muscles()
+        self.muscles = muscles
 
     def __call__(self, time_step) -> np.ndarray:
-        return self._rng.uniform(0.0, 1.0, self.muscles)
+        return self._rng.uniform(0.0, 1.0, self.muscles or _paper_arm_muscles())
 
 
-def make_policy(spec: str, seed=None):
+def make_policy(spec: str, seed=None, muscles: int | None = None):
     """``"zero"``, ``"random"`` or a checkpoint path → a policy ``time_step -> excitations``.
+
+    ``muscles``: how many excitations ``zero`` and ``random`` give (None: the paper arm's; the viewer
+    sets its model's once the task is built).
 
     A path (a checkpoint file or a run directory) must exist, else ``FileNotFoundError``; it is
     loaded with ``ptl_mj.learn.learner.load_policy``, whose policy carries ``task_name`` and
     ``task_kwargs``. Raises :class:`ViewerError` if the learner (``ptl_mj.learn.learner``) is missing.
     """
     if spec == "zero":
-        return ZeroPolicy()
+        return ZeroPolicy(muscles)
     if spec == "random":
-        return RandomPolicy(seed)
+        return RandomPolicy(seed, muscles)
     path = Path(spec)
     if not path.exists():
         raise FileNotFoundError(f"policy checkpoint not found: {path} (or use --policy zero|random)")
