@@ -88,6 +88,8 @@ def main(argv=None) -> int:
                         help="environments stepped together, batched in one compiled call (baselines.envs)")
     parser.add_argument("--subproc", action="store_true",
                         help="step the envs (baselines.envs) in worker processes (SB3 SubprocVecEnv); same results")
+    parser.add_argument("--stop-at", type=int, metavar="SAMPLES",
+                        help="pause after this many samples of --steps (checkpoint and evaluation); --resume continues")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     if argv is None:
         argv = sys.argv[1:]
@@ -107,8 +109,10 @@ def main(argv=None) -> int:
     cfg = configs.build(args.algo, args.task, args.phased, args.steps, args.seed, noise=not args.no_noise,
                         raw=raw, source=str(args.config or "--set"))
     runner.check_task(cfg, str(args.config or "[task]"))
+    if args.stop_at is not None and not cfg["baselines"]["action_repeat"] <= args.stop_at <= cfg["steps"]:
+        raise configs.ConfigError(f"--stop-at must lie in [action_repeat, --steps = {cfg['steps']}], got {args.stop_at}")
     result = runner.train(cfg, args.out, resume=args.resume, force=args.force, progress=not args.quiet,
-                          checkpoint_every=args.checkpoint_every, subproc=args.subproc)
+                          checkpoint_every=args.checkpoint_every, subproc=args.subproc, stop_at=args.stop_at)
     print(f"{cfg['name']} seed {cfg['seed']}: {result['samples']:,} samples, {result['episodes']} episodes in "
           f"{result['train_wall_s']:.0f} s; evaluation: mean hand error {result['mean_hand_error_cm']:.3f} cm, "
           f"final {result['final_hand_error_cm']:.3f} cm, d = {result['d']}")

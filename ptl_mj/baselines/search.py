@@ -3,6 +3,9 @@ Stable-Baselines3 baseline, as the learner's searches are run (``[experiment.sea
 :mod:`ptl_mj.learn.ray_backend`): Optuna's TPE sampler draws ``trials`` settings from ``[space]``;
 each trial trains ``seeds`` runs of ``steps`` samples (``python -m ptl_mj.baselines``), and its
 score is the median over the seeds of the deterministic evaluation episode's mean hand error (cm).
+With ``grace_steps``, ASHA stops poor trials early as Ray Tune's ``ASHAScheduler`` does: at each
+rung a trial pauses (a checkpoint and an evaluation) and goes on only if its score is no worse
+than the 1/η quantile of the scores earlier trials had there; a stopped trial's score is its rung's.
 
 The config (TOML):
 
@@ -16,6 +19,8 @@ key                meaning
 ``seed``           the sampler's seed (default 0)
 ``noise``          sensor and execution noise (default true; false: both off)
 ``jobs``           runs trained at once (default 1)
+``grace_steps``    ASHA's first rung in samples (default: none, every trial runs its whole budget)
+``reduction_factor``  ASHA's η (default 3): rungs at grace_steps · η^k below ``steps``
 ``[task]``         as in a baseline config (:mod:`ptl_mj.baselines.config`)
 ``[baselines]``    settings every trial shares
 ``[space]``        ``key = { loguniform = [lo, hi] }``, ``{ uniform = [lo, hi] }``,
@@ -38,6 +43,8 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
+
 from ptl_mj import provenance
 from ptl_mj.baselines import config as configs
 from ptl_mj.commands import command
@@ -47,7 +54,8 @@ from ptl_mj.rundir import RunError
 
 SEARCH = "search.json"
 KINDS = ("loguniform", "uniform", "choice")
-KEYS = ("algo", "steps", "seeds", "trials", "seed", "noise", "jobs", "task", "baselines", "space")
+KEYS = ("algo", "steps", "seeds", "trials", "seed", "noise", "jobs", "grace_steps", "reduction_factor", "task",
+        "baselines", "space")
 INTERRUPTED = "interrupted: the finished trials are in search.json; run the same command again to continue"
 
 
@@ -80,19 +88,26 @@ def load(path: Path) -> tuple[dict, dict]:
         raise configs.ConfigError(f"{source}: algo must be one of {', '.join(configs.ALGOS)}, got {raw.get('algo')!r}")
     settings = {"algo": raw["algo"], "steps": raw.get("steps"), "seeds": raw.get("seeds", [0, 1]),
                 "trials": raw.get("trials", 30), "seed": raw.get("seed", 0), "noise": raw.get("noise", True),
-                "jobs": raw.get("jobs", 1), "task": raw.get("task", {}), "baselines": raw.get("baselines", {})}
-    for key in ("trials", "jobs", "seed"):
+                "jobs": raw.get("jobs", 1), "grace_steps": raw.get("grace_steps", raw.get("steps")),
+                "reduction_factor": raw.get("reduction_factor", 3), "task": raw.get("task", {}),
+                "baselines": raw.get("baselines", {})}
+    for key in ("trials", "jobs", "seed", "grace_steps", "reduction_factor"):
         if isinstance(settings[key], bool) or not isinstance(settings[key], int) or settings[key] < (key != "seed"):
             raise configs.ConfigError(f"{source}: {key} must be an integer >= {int(key != 'seed')}, got {settings[key]!r}")
     seeds = settings["seeds"]
     if not isinstance(seeds, list) or not seeds or len(set(map(str, seeds))) != len(seeds):
         raise configs.ConfigError(f"{source}: seeds must be a non-empty list of distinct seeds, got {seeds!r}")
+    if settings["reduction_factor"] < 2:
+        raise configs.ConfigError(f"{source}: reduction_factor must be >= 2, got {settings['reduction_factor']}")
     if not isinstance(settings["noise"], bool):
         raise configs.ConfigError(f"{source}: noise must be true or false, got {settings['noise']!r}")
     space = raw.get("space", {})
     if not isinstance(space, dict) or not space:
         raise configs.ConfigError(f"{source}: [space] must be a table of at least one key")
     distributions = {key: _distribution(key, spec, source) for key, spec in space.items()}
+    if isinstance(settings["steps"], int) and not 1 <= settings["grace_steps"] <= settings["steps"]:
+        raise configs.ConfigError(f"{source}: grace_steps must lie in [1, steps = {settings['steps']}], "
+                                  f"got {settings['grace_steps']}")
     for corner in (0, -1):
         for seed in seeds:
             trial_config(settings, {k: _corner(d, corner) for k, d in distributions.items()}, seed, source)
@@ -120,18 +135,29 @@ def trial_config(settings: dict, params: dict, seed, source: str = "search") -> 
                          raw=raw, source=source)
 
 
-def _train(cfg: dict, out: Path) -> float | None:
-    """One run in its own process (resumed if it was interrupted); its evaluation's mean hand error,
-    or None if the agent diverged (the trial then fails, as Optuna counts it)."""
+def rungs(settings: dict) -> list[int]:
+    """The sample counts at which a trial is scored: ASHA's rungs, then the whole budget."""
+    out, m = [], settings["grace_steps"]
+    while m < settings["steps"]:
+        out.append(m)
+        m *= settings["reduction_factor"]
+    return [*out, settings["steps"]]
+
+
+def _train(cfg: dict, out: Path, samples: int) -> float | None:
+    """One run in its own process, trained (or resumed) to ``samples`` of its budget; its
+    evaluation's mean hand error there, or None if the agent diverged (the trial then fails, as
+    Optuna counts it)."""
     evaluation = out / "evaluation.json"
-    if not evaluation.is_file():
+    if not evaluation.is_file() or read_json(evaluation)["samples"] < samples:
         config = out.with_suffix(".toml")
         out.parent.mkdir(parents=True, exist_ok=True)
         config.write_text(dumps({k: v for k, v in cfg.items() if k in ("name", "task", "baselines")}))
         resume = ["--resume"] if (out / "policy.pt").is_file() else ["--force"]
         cmd = [sys.executable, "-m", "ptl_mj.baselines", "--algo", cfg["baselines"]["algo"], "--steps",
                str(cfg["steps"]), "--seed", str(cfg["seed"]), "--config", str(config), "--out", str(out),
-               "--quiet", "--checkpoint-every", "10", *resume]
+               "--quiet", "--checkpoint-every", "10", *resume,
+               *(["--stop-at", str(samples)] if samples < cfg["steps"] else [])]
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0:
             lines = (done.stderr or done.stdout).strip().splitlines()
@@ -165,21 +191,28 @@ def search(config: Path, out: Path, progress: bool = True) -> dict:
             trial = study.ask(distributions)
             runs = {seed: trial_config(settings, trial.params, seed) for seed in settings["seeds"]}
             where = out / f"trial-{number:03d}"
-            scores = list(pool.map(lambda s: _train(runs[s], where / f"seed{s}"), settings["seeds"]))
-            score = None if None in scores else statistics.median(scores)
+            reached = {}
+            for rung in rungs(settings):
+                scores = list(pool.map(lambda s: _train(runs[s], where / f"seed{s}", rung), settings["seeds"]))
+                score = None if None in scores else statistics.median(scores)
+                earlier = [t["rungs"][str(rung)] for t in done if t["rungs"].get(str(rung)) is not None]
+                reached[str(rung)] = score
+                if score is None or (rung < settings["steps"] and earlier and
+                                     score > np.percentile(earlier, 100 / settings["reduction_factor"])):
+                    break  # ASHA stops it: worse than the best 1/η of the earlier trials at this rung
             if score is None:
                 study.tell(trial, state=optuna.trial.TrialState.FAIL)
             else:
                 study.tell(trial, score)
             done.append({"number": number, "params": {k: _value(v) for k, v in trial.params.items()},
-                         "scores": scores, "score": score})
+                         "samples": int(rung), "scores": scores, "score": score, "rungs": reached})
             scored = [t for t in done if t["score"] is not None]
             best = min(scored, key=lambda t: t["score"]) if scored else None
             write_json(record, {"config": str(config), "settings": settings, "metric": "median over seeds of "
                                 "the evaluation episode's mean hand error (cm)", "trials": done, "best": best,
                                 "provenance": provenance.record()})
             if progress:
-                told = "diverged" if score is None else f"{score:.3f} cm"
+                told = "diverged" if score is None else f"{score:.3f} cm at {rung:,} samples"
                 print(f"trial {number + 1}/{settings['trials']}: {told} {json.dumps(done[-1]['params'])}"
                       + (f"; best {best['score']:.3f} cm (trial {best['number'] + 1})" if best else ""), flush=True)
     return read_json(record)

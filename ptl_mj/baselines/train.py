@@ -400,6 +400,7 @@ class _Recorder:
         self.callback = Callback()
         self.run, self.rows, self.every, self.bar = run, rows, every, bar
         self.since, self.t0 = 0, time.perf_counter()
+        self.stop: int | None = None  # agent steps after which training pauses (train's stop_at)
 
     def on_step(self, infos, model) -> bool:
         ended = False
@@ -418,6 +419,8 @@ class _Recorder:
             if self.since >= self.every:
                 self.run.checkpoint(model, self.rows)
                 self.since = 0
+        if self.stop is not None and model.num_timesteps >= self.stop:
+            return False
         if not ended and model.num_timesteps % 1000:
             return True
         samples = model.num_timesteps * self.run.repeat
@@ -464,13 +467,15 @@ def _diverged(err: ValueError, episodes: int) -> FloatingPointError:
 
 
 def train(cfg: dict, out, resume: bool = False, force: bool = False, progress: bool = True,
-          checkpoint_every: int = 1, subproc: bool = False) -> dict:
+          checkpoint_every: int = 1, subproc: bool = False, stop_at: int | None = None) -> dict:
     """Train ``cfg`` in ``out`` (or continue it); returns the evaluation episode's metrics.
 
     ``out`` is locked while it runs (:class:`ptl_mj.rundir.RunLock`): a second writer fails at once.
     A directory this call created is removed again if the run is refused before it starts.
     ``subproc`` steps the ``envs`` environments in worker processes (SB3's ``SubprocVecEnv``)
-    instead of in this one (``DummyVecEnv``); the results are the same either way."""
+    instead of in this one (``DummyVecEnv``); the results are the same either way. ``stop_at``
+    pauses training after that many samples of the budget (a checkpoint and an evaluation, as at
+    the end; ``resume`` continues with the budget's schedules: what a search's early stopping needs)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RunError(f"--out {out} exists and is not a directory")
@@ -478,7 +483,7 @@ def train(cfg: dict, out, resume: bool = False, force: bool = False, progress: b
     started = []
     try:
         with rundir.RunLock(out):
-            return _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started)
+            return _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started, stop_at)
     except (configs.ConfigError, RunError, MemoryError):
         if created and not started:
             _remove_empty(out)
@@ -495,7 +500,7 @@ def _remove_empty(out: Path) -> None:
         pass
 
 
-def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started) -> dict:
+def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started, stop_at=None) -> dict:
     import torch
 
     state = prepare_run(out, cfg, resume, force)
@@ -523,9 +528,11 @@ def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started
         total = cfg["steps"] // run.repeat
         bar = Progress(cfg["steps"], what="step", rate_unit="samples", enabled=progress, start=done * run.repeat)
         recorder = _Recorder(run, rows, checkpoint_every, bar)
+        if stop_at is not None:
+            recorder.stop = -(-stop_at // run.repeat)
         run.t_start = time.perf_counter()
         try:
-            if done < total:
+            if done < min(total, recorder.stop or total):
                 model.learn(total_timesteps=total - done, callback=recorder.callback,
                             reset_num_timesteps=state is None)
             run.checkpoint(model, rows)
