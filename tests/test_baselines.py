@@ -456,6 +456,17 @@ SAC_SETTINGS = {
 }
 
 
+DQN_SETTINGS = {
+    "increment": number(-1, 3, 0.01, 1), "exploration_fraction": number(-1, 3, 0, 1),
+    "exploration_final_eps": number(-1, 3, 0, 1), "target_update_interval": either(st.integers(1, 50),
+                                                                                   st.integers(-2, 0)),
+    "max_grad_norm": number(-1, 100, 0.1, 10), "tau": number(-3, 5, 0.001, 1),
+    "learning_starts": either(st.integers(0, 100), st.integers(-5, -1)),
+    "train_freq": either(st.integers(1, 4), st.integers(-2, 0)),
+    "batch_size": either(st.integers(1, 32), st.integers(-2, 0)),
+}
+
+
 def toml_value(v):
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -471,7 +482,7 @@ def toml_value(v):
 
 
 def drawn(algo):
-    pool = {**SETTINGS, **SAC_SETTINGS} if algo == "sac" else SETTINGS
+    pool = {**SETTINGS, **{"sac": SAC_SETTINGS, "dqn": DQN_SETTINGS}.get(algo, {})}
     keys = sorted(pool)
     return st.lists(st.sampled_from(keys), min_size=1, max_size=2).map(dict.fromkeys).flatmap(
         lambda ks: st.fixed_dictionaries({k: pool[k] for k in ks}))
@@ -487,7 +498,7 @@ NUMERICAL = ("non-finite", "diverged", "MuJoCo flagged", "Stable-Baselines3 refu
 
 
 @settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
-@given(st.sampled_from(["ppo", "sac"]).flatmap(lambda algo: st.tuples(st.just(algo), drawn(algo))))
+@given(st.sampled_from(["ppo", "sac", "dqn"]).flatmap(lambda algo: st.tuples(st.just(algo), drawn(algo))))
 def test_any_setting_trains_cleanly_or_is_one_line_naming_its_key(case):
     algo, perturbed = case
     with tempfile.TemporaryDirectory() as work, contextlib.chdir(work):
