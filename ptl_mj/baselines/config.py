@@ -14,7 +14,9 @@ key                       meaning
 ========================  ================================================================
 
 Every key has a default; an unknown key, or a value of the wrong type, is a :class:`ConfigError`
-naming it.
+naming it. The type check, the ``[task]`` table as keywords, the reading back of a run's config and
+:class:`ConfigError` are :mod:`ptl_mj.typed_config`'s, shared with the learner's configs
+(:mod:`ptl_mj.learn.config`).
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ import copy
 import math
 import re
 
-from ptl_mj.files import InputError, parse_toml
+from ptl_mj import typed_config
+from ptl_mj.typed_config import ConfigError, typed
 
 ALGOS = ("ppo", "sac", "dqn")
 OFF_POLICY = ("sac", "dqn")  # the algorithms with a replay buffer
@@ -54,10 +57,6 @@ DQN = {"symmetric_actions": False, "increment": 0.1, "learning_rate": 1e-4, "buf
        "target_update_interval": 10_000, "exploration_fraction": 0.1, "exploration_initial_eps": 1.0,
        "exploration_final_eps": 0.05, "max_grad_norm": 10.0}
 AGENT = {"ppo": PPO, "sac": SAC, "dqn": DQN}
-
-
-class ConfigError(InputError):
-    """A baseline config that cannot be used; the message names the key."""
 
 
 def defaults(algo: str) -> dict:
@@ -97,7 +96,11 @@ def build(algo: str, task: str, phased: bool, steps: int, seed: int, noise: bool
             continue
         if key not in agent:
             raise ConfigError(f"{source}: unknown key baselines.{key!r} for {algo}; valid: {', '.join(agent)}")
-        agent[key] = _typed(source, f"baselines.{key}", agent[key], value)
+        if key == "ent_coef" and isinstance(agent[key], str) and isinstance(value, (int, float)) \
+                and not isinstance(value, bool):
+            agent[key] = float(value)  # SAC: a fixed coefficient instead of "auto"
+        else:
+            agent[key] = typed(source, f"baselines.{key}", agent[key], value, items="integers")
     task_raw = _table(raw, "task", source)
     if "phased" in task_raw and not isinstance(task_raw["phased"], bool):
         raise ConfigError(f"{source}: task.phased must be true or false, got {task_raw['phased']!r}")
@@ -220,20 +223,17 @@ def _check_memory(cfg: dict, source: str) -> None:
 
 
 def task_kwargs(cfg: dict) -> dict:
-    """Keywords for ``ptl_mj.gym.ReachEnv`` from ``[task]`` (``false`` noises become None)."""
-    out = {k: v for k, v in cfg["task"].items() if k != "name"}
-    for key in ("sensor_noise", "execution_noise"):
-        if out.get(key) is False:
-            out[key] = None
-    for key in ("goal", "goal_joint_angles", "sensor_noise"):
-        if isinstance(out.get(key), list):
-            out[key] = tuple(out[key])
-    return out
+    """Keywords for ``ptl_mj.gym.ReachEnv`` from ``[task]`` (``false`` noises become None, lists tuples)."""
+    return typed_config.task_keywords(cfg["task"])
 
 
 def loads(text: str, source: str) -> dict:
     """A run directory's ``config.toml`` back as the resolved config."""
-    raw = parse_toml(text, source)
+    return typed_config.loads(text, source, _rebuild)
+
+
+def _rebuild(raw: dict, source: str) -> dict:
+    """:func:`build` of a resolved config's TOML (what :func:`loads` reads back)."""
     try:
         b, t = raw["baselines"], raw["task"]
         return build(b["algo"], t["name"], t.get("phased", True), raw["steps"], raw["seed"], raw=raw,
@@ -248,24 +248,4 @@ def _table(raw, key, source) -> dict:
     value = raw.get(key, {})
     if not isinstance(value, dict):
         raise ConfigError(f"{source}: [{key}] must be a table")
-    return value
-
-
-def _typed(source, key, default, value):
-    if isinstance(default, bool) or isinstance(value, bool):
-        if type(value) is not type(default):
-            raise ConfigError(f"{source}: {key} must be {type(default).__name__}, got {value!r}")
-        return value
-    if isinstance(default, float) and isinstance(value, int):
-        value = float(value)
-    if isinstance(default, list):
-        if not isinstance(value, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
-            raise ConfigError(f"{source}: {key} must be a list of integers, got {value!r}")
-        return value
-    if key.endswith("ent_coef") and isinstance(default, str) and isinstance(value, (int, float)):
-        return float(value)  # SAC: a fixed coefficient instead of "auto"
-    if not isinstance(value, type(default)):
-        raise ConfigError(f"{source}: {key} must be {type(default).__name__}, got {value!r}")
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ConfigError(f"{source}: {key} must be finite, got {value!r}")
     return value

@@ -8,6 +8,9 @@ the tables ``[task]`` (``name`` plus keyword arguments of the model's tasks: :mo
 key has a default; an unknown or mistyped key is an error naming it. The method fixes what the
 paper varies: phased targets (``ptl*``) or d = 1 (``qnet*``), noise on (``*_noise``) or off; the
 noise magnitudes come from ``[task]``.
+
+The type check, the ``[task]`` table as keywords, the reading back of a run's config and
+:class:`ConfigError` are :mod:`ptl_mj.typed_config`'s, shared with :mod:`ptl_mj.baselines.config`.
 """
 
 from __future__ import annotations
@@ -15,14 +18,14 @@ from __future__ import annotations
 import copy
 import functools
 import inspect
-import math
 import os
 from pathlib import Path
 
 from ptl_mj import resources
 from ptl_mj.learn.qnet import QNetConfig
-from ptl_mj import files, suite
+from ptl_mj import files, suite, typed_config
 from ptl_mj.suite import ptl_arm
+from ptl_mj.typed_config import NOISES, ConfigError, parse_toml, typed
 
 METHODS = {  # method: (phased targets, noises)
     "qnet": (False, False),
@@ -81,10 +84,6 @@ del DEFAULTS["qnet"]["inputs"]  # follows from [state] and the model: 4M, or 5M 
 del DEFAULTS["qnet"]["outputs"]  # follows from the model: 2N
 
 
-class ConfigError(ValueError):
-    """A config that cannot be used; the message names the file and the key."""
-
-
 def config_dir() -> Path:
     """The bundled configs: the installed ``ptl_mj/configs`` or a checkout's ``train/``."""
     here = Path(__file__).resolve().parent.parent  # the ptl_mj package
@@ -110,14 +109,6 @@ def resolve_path(name_or_path) -> Path:
     if not candidate.is_file():
         raise ConfigError(f"unknown config {name_or_path!r}; bundled configs: {', '.join(available())}")
     return candidate
-
-
-def parse_toml(text: str, source: str) -> dict:
-    """TOML text as a dict (:func:`ptl_mj.files.parse_toml`); malformed TOML is a :class:`ConfigError`."""
-    try:
-        return files.parse_toml(text, source)
-    except files.InputError as err:
-        raise ConfigError(str(err)) from None
 
 
 def read_toml(name_or_path) -> tuple[Path, dict]:
@@ -168,9 +159,9 @@ def validate(raw: dict, source: str = "config", name: str = "config") -> dict:
             for sub, v in value.items():
                 if sub not in cfg[key]:
                     raise ConfigError(f"{source}: unknown key {key}.{sub!r}; valid: {', '.join(cfg[key])}")
-                cfg[key][sub] = _typed(source, f"{key}.{sub}", cfg[key][sub], v)
+                cfg[key][sub] = typed(source, f"{key}.{sub}", cfg[key][sub], v, off=key == "task" and sub in NOISES)
         else:
-            cfg[key] = _typed(source, key, DEFAULTS[key], value)
+            cfg[key] = typed(source, key, DEFAULTS[key], value)
     if cfg["method"] not in METHODS:
         raise ConfigError(f"{source}: method: unknown method {cfg['method']!r}; valid: {', '.join(METHODS)}")
     if cfg["task"]["name"] not in TASKS:
@@ -264,26 +255,6 @@ def _check_task(cfg: dict, source: str) -> None:
     env.physics.free()
 
 
-def _typed(source, key, default, value):
-    if value is False and key in ("task.sensor_noise", "task.execution_noise"):
-        return False  # noise off
-    kind = type(default)
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        if abs(value) > 2**1023:
-            raise ConfigError(f"{source}: {key} must be a finite number, got a {value.bit_length()}-bit integer")
-        value = float(value)
-    if kind is list:
-        if not isinstance(value, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                                  for v in value):
-            raise ConfigError(f"{source}: {key} must be a list of numbers, got {value!r}")
-        return list(value)
-    if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
-        raise ConfigError(f"{source}: {key} must be {kind.__name__}, got {value!r}")
-    if kind is float and not math.isfinite(value):
-        raise ConfigError(f"{source}: {key} must be finite, got {value!r}")
-    return value
-
-
 def steps(cfg: dict) -> int:
     """T, control steps per iteration: the task's duration in steps of ``ptl_arm.TIMESTEP``."""
     return round(cfg["task"]["duration"] / ptl_arm.TIMESTEP)
@@ -320,13 +291,10 @@ def domain(cfg: dict) -> str:
 def task_kwargs(cfg: dict, seed: int | None = None) -> dict:
     """Keyword arguments for ``ptl_mj.suite.load(domain(cfg), cfg["task"]["name"], ...)``."""
     phased, noisy = METHODS[cfg["method"]]
-    t = cfg["task"]
-    kwargs = {key: (tuple(v) if isinstance(v, list) else v) for key, v in t.items() if key != "name"}
-    sensor, execution = t["sensor_noise"], t["execution_noise"]
+    kwargs = typed_config.task_keywords(cfg["task"])  # lists as tuples, a false noise as None
     kwargs.update({
-        "phased": phased, "initial_d": t["initial_d"] or None,
-        "sensor_noise": tuple(sensor) if (noisy and sensor is not False) else None,
-        "execution_noise": execution if (noisy and execution is not False) else None,
+        "phased": phased, "initial_d": cfg["task"]["initial_d"] or None,
+        **({} if noisy else dict.fromkeys(NOISES)),  # the method turns the noise off
         "random": cfg["seed"] if seed is None else seed,
     })
     return kwargs
@@ -357,5 +325,5 @@ _ESCAPES = {'"': '\\"', "\\": "\\\\"}  # TOML basic strings; control characters 
 
 
 def loads(text: str, source: str = "config") -> dict:
-    raw = parse_toml(text, source)
-    return validate(raw, source=source, name=raw.get("name", "config"))
+    """A run directory's ``config.toml`` (or a checkpoint's config) back as the resolved config."""
+    return typed_config.loads(text, source, validate)

@@ -1,0 +1,56 @@
+"""The one typed-config system the learner's and the baselines' configs share (ptl_mj.typed_config)."""
+
+import pytest
+
+from ptl_mj import files, typed_config
+from ptl_mj.baselines import config as baselines_config
+from ptl_mj.learn import config as learn_config
+
+
+def test_one_config_error():
+    assert baselines_config.ConfigError is learn_config.ConfigError is typed_config.ConfigError
+    assert issubclass(typed_config.ConfigError, files.InputError) and issubclass(typed_config.ConfigError, ValueError)
+
+
+@pytest.mark.parametrize("default, value, message", [
+    (0.5, True, "k must be float, got True"),
+    (1, 1.5, "k must be int, got 1.5"),
+    (True, 1, "k must be bool, got 1"),
+    (0.5, float("inf"), "k must be finite, got inf"),
+    (0.5, 2**1024, "k must be a finite number, got a 1025-bit integer"),
+    ([1.0], [True], "k must be a list of numbers, got [True]"),
+    ("ceil", 3, "k must be str, got 3"),
+])
+def test_typed_names_the_key(default, value, message):
+    with pytest.raises(typed_config.ConfigError, match=None) as err:
+        typed_config.typed("src", "k", default, value)
+    assert str(err.value) == f"src: {message}"
+
+
+def test_typed_values():
+    assert typed_config.typed("s", "k", 0.5, 2) == 2.0 and type(typed_config.typed("s", "k", 0.5, 2)) is float
+    listed = [64, 64]
+    checked = typed_config.typed("s", "k", [1], listed, items="integers")
+    assert checked == listed and checked is not listed
+    with pytest.raises(typed_config.ConfigError, match="k must be a list of integers, got \\[1.5\\]"):
+        typed_config.typed("s", "k", [1], [1.5], items="integers")
+    assert typed_config.typed("s", "k", [4.0, 0.0025], False, off=True) is False
+    with pytest.raises(typed_config.ConfigError, match="a list of numbers, got False"):
+        typed_config.typed("s", "k", [4.0, 0.0025], False)
+
+
+def test_task_keywords():
+    table = {"name": "reach_stable", "goal": [0.4, -0.1], "sensor_noise": False, "execution_noise": 1e-4, "k": 2}
+    assert typed_config.task_keywords(table) == {"goal": (0.4, -0.1), "sensor_noise": None,
+                                                 "execution_noise": 1e-4, "k": 2}
+    cfg = baselines_config.build("ppo", "reach_stable", True, 1000, 0, noise=False)
+    assert baselines_config.task_kwargs(cfg) == {"phased": True, "sensor_noise": None, "execution_noise": None}
+
+
+@pytest.mark.parametrize("module", [learn_config, baselines_config])
+def test_loads_reads_back_and_names_malformed_toml(module):
+    with pytest.raises(typed_config.ConfigError, match="src: malformed TOML"):
+        module.loads("seed = [", "src")
+    cfg = learn_config.load("ptl_noise") if module is learn_config else \
+        baselines_config.build("sac", "reach_unstable", False, 5000, 3)
+    assert module.loads(learn_config.dumps(cfg), "src") == cfg
