@@ -267,8 +267,7 @@ class ReachEnv(gymnasium.Env):
         truncated = ts.last()
         if truncated:
             self._needs_reset = True
-            metrics = self.task.episode_metrics()
-            metrics["mean_excitation"] = float(self._actions.clip(0.0, 1.0).mean())
+            metrics = self._episode_metrics()
             info["episode_metrics"] = metrics
             info["d"] = metrics["next_d"]
         return np.concatenate(tuple(obs.values())), reward, False, truncated, info
@@ -316,6 +315,55 @@ class ReachEnv(gymnasium.Env):
         if int(d) != d or not 1 <= d <= self.task.steps:
             raise ValueError(f"d must be an integer in [1, T = {self.task.steps}], got {d!r}")
         self.task.schedule.d = int(d)
+
+    # -- for an external loop that steps this env's physics and task (ptl_mj.gym.vec)
+    @property
+    def link_lengths(self) -> tuple[float, float] | None:
+        """The paper arm's link lengths (l1, l2) in m (its hand distance); None for another model."""
+        return self._links
+
+    @property
+    def needs_reset(self) -> bool:
+        """Whether the episode has ended (or not begun): :meth:`step` raises until :meth:`reset`."""
+        return self._needs_reset
+
+    @property
+    def episode_actions(self) -> np.ndarray:
+        """The episode's actions before clipping (T, N), row t those of step t + 1: the array
+        itself, for an external loop to fill (``mean_excitation`` is read from it)."""
+        return self._actions
+
+    def use_physics(self, physics) -> None:
+        """Free this env's physics and step ``physics`` instead (e.g. ``other.physics.copy(share_model=True)``)."""
+        self.physics.free()
+        self._env.use_physics(physics)
+        self.physics = physics
+
+    def sync_from_batch(self, step: int, observation: np.ndarray, ended: bool) -> None:
+        """Catch up with an external loop that took ``step`` steps of this episode (filling the task's
+        :attr:`~ptl_mj.suite.ptl_arm.Reach.episode` and :attr:`episode_actions`): ``observation`` the
+        last flat one, ``ended`` whether the episode is over. At T, :meth:`end_batch_episode` ends it."""
+        task = self.task
+        if task.step_count != step and step < task.steps:
+            task.record_external_steps(self.physics, step)
+        self._activation = observation[self.observation_slices["activation"]].copy()
+        task.record_excitation(observation[self.observation_slices["excitation"]])
+        self._needs_reset = bool(ended)
+        self.physics.show_target(task.episode.target[task.step_count])
+
+    def end_batch_episode(self, completed: bool = True) -> dict | None:
+        """End the episode an external loop stepped: ``completed`` (all T steps) records it (metrics,
+        d by eq. 16-17) and returns ``info["episode_metrics"]`` as :meth:`step` does; otherwise (a
+        fault) abandons it, d unchanged. Either way :meth:`reset` comes next."""
+        if completed:
+            self.task.record_external_steps(self.physics, self.task.steps)
+        self._needs_reset = True
+        return self._episode_metrics() if completed else None
+
+    def _episode_metrics(self) -> dict:
+        metrics = self.task.episode_metrics()
+        metrics["mean_excitation"] = float(self._actions.clip(0.0, 1.0).mean())
+        return metrics
 
     def _hand_distance(self, a1, a2, b1, b2) -> float:
         """The paper arm's ‖h(a) − h(b)‖ in m for postures a, b (rad):

@@ -194,7 +194,7 @@ def pairwise_sum(x):
 
 @numba.njit(cache=True, nogil=True)
 def hand_distance(l1, l2, a1, a2, b1, b2):
-    """‖h(a) − h(b)‖ in m for postures a, b (rad): ``ReachEnv._hand_distance``, compiled."""
+    """‖h(a) − h(b)‖ in m for postures a, b (rad): ``ptl_mj.suite.kinematics.TwoLink.distance``, compiled."""
     dx = l1 * (math.sin(a1) - math.sin(b1)) + l2 * (math.sin(a1 + a2) - math.sin(b1 + b2))
     dz = l1 * (math.cos(b1) - math.cos(a1)) + l2 * (math.cos(b1 + b2) - math.cos(a1 + a2))
     d = np.empty(2)
@@ -458,9 +458,7 @@ def _share_model(env: ReachEnv, owner) -> None:
     batch's working set then holds one model, not one per arm (with 256 arms, a model per arm
     costs about as much again as the step itself in cache misses). Nothing of the model changes
     while stepping, and ``ReachEnv.reset`` sets every state the episode depends on."""
-    physics = owner.copy(share_model=True)
-    env.physics.free()
-    env._env._physics = env.physics = physics
+    env.use_physics(owner.copy(share_model=True))
 
 
 def available_cores() -> int:
@@ -578,7 +576,7 @@ class ReachVectorEnv(VectorEnv):
             raise RuntimeError("the arm's joint angles do not match the task's")
         step1, step2 = mj_step_addresses()
         warnings = d.warning.number
-        two_link = first._links is not None  # the paper arm: its hand distance in the kernel
+        two_link = first.link_lengths is not None  # the paper arm: its hand distance in the kernel
         self._hands_in_python = not two_link
         if not two_link and first.reward_name == "hand" and self.action_repeat > 1:
             raise ValueError("reward='hand' with action_repeat > 1 needs a two-link arm (the paper arm's): "
@@ -591,7 +589,7 @@ class ReachVectorEnv(VectorEnv):
             step1, step2, self.action_repeat, two_link)
         e = first.task.evaluation
         v = first.task.execution_noise.v if first.task.execution_noise else 0.0
-        self._fparams = np.array([e.p, e.m, e.k, e.e0, e.kappa, v, *(first._links if two_link else (0.0, 0.0))],
+        self._fparams = np.array([e.p, e.m, e.k, e.e0, e.kappa, v, *(first.link_lengths if two_link else (0.0, 0.0))],
                                  dtype=np.float64)
         directions = first.task.directions
         self._directions = np.ascontiguousarray(paper_arm_directions() if directions is None else directions,
@@ -648,7 +646,7 @@ class ReachVectorEnv(VectorEnv):
         m, d = env.physics.model.ptr, env.physics.data.ptr
         ep = env.task.episode
         arrays = (d.qpos, d.qvel, d.ctrl, d.act, d.actuator_length, d.userdata, ep.target, ep.target_velocity,
-                  ep.theta, ep.theta_dot, ep.band_low, ep.band_high, env._actions)
+                  ep.theta, ep.theta_dot, ep.band_low, ep.band_high, env.episode_actions)
         for a in arrays[6:]:
             if a.dtype != np.float64 or not a.flags.c_contiguous:
                 raise RuntimeError("an episode array is not contiguous float64")
@@ -666,7 +664,7 @@ class ReachVectorEnv(VectorEnv):
                 a = np.ascontiguousarray(a, dtype=np.float64)
                 noise.append(a)
                 row[col] = a.ctypes.data
-        self._refs[i] = (env.physics, ep, env._actions, *noise)
+        self._refs[i] = (env.physics, ep, env.episode_actions, *noise)
         self._force[i] = 0.0
         tendon_forces_at(*self._model_arrays, d.act, d.actuator_length, self._force[i])
         self._t[i] = env.task.step_count
@@ -919,12 +917,9 @@ class ReachVectorEnv(VectorEnv):
             else:
                 message = {NOT_FINITE: "the joint angles turned non-finite",
                            MUJOCO_WARNING: "MuJoCo raised a warning (e.g. unstable accelerations)"}[status]
-            env._needs_reset = True
+            env.end_batch_episode(completed=False)
             return {"fault": FAULTS[status], "fault_message": message}
-        env.task.record_external_steps(env.physics, self._steps)  # metrics, d ← eq. 16-17
-        env._needs_reset = True
-        metrics = env.task.episode_metrics()
-        metrics["mean_excitation"] = float(env._actions.clip(0.0, 1.0).mean())
+        metrics = env.end_batch_episode()  # metrics, d ← eq. 16-17
         self._d[i] = metrics["next_d"]
         return {"episode_metrics": metrics}
 
@@ -944,26 +939,19 @@ class ReachVectorEnv(VectorEnv):
         for i, env in enumerate(self.envs):
             if not self._started[i]:
                 continue
-            t, task = int(self._t[i]), env.task
-            if task.step_count != t and t < self._steps:  # at T the episode was finished in _finish
-                task.record_external_steps(env.physics, t)
-            obs = self._obs[i]
-            env._activation = obs[self._slices["activation"]].copy()
-            task._excitation = obs[self._slices["excitation"]].copy()
-            env._needs_reset = bool(self._done[i])
-            env.physics.show_target(task.episode.target[task.step_count])
+            env.sync_from_batch(int(self._t[i]), self._obs[i], bool(self._done[i]))
         self._synced = True
 
     def _sync_from_envs(self) -> None:
         """Re-read what Python code may have changed in the sub-envs (a reset, a step, the phase d)."""
         for i, env in enumerate(self.envs):
             self._d[i] = env.d
-            if env._needs_reset and not self._started[i]:
+            if env.needs_reset and not self._started[i]:
                 continue
             if (not self._started[i] or env.task.episode.theta.ctypes.data != self._table[i, _THETA]
                     or env.task.step_count != self._t[i]):
                 self._bind(i)
                 self._started[i] = True
-                self._done[i] = env._needs_reset
+                self._done[i] = env.needs_reset
         self._all_started = bool(self._started.all())
         self._any_done = bool(self._done.any())

@@ -240,6 +240,10 @@ class Environment(control.Environment):
         self._require_physics()
         return super().step(action)
 
+    def use_physics(self, physics) -> None:
+        """Step ``physics`` from now on (a ``Physics`` of the same model, e.g. one sharing its ``MjModel``)."""
+        self._physics = physics
+
     def _require_physics(self):
         try:
             self.physics.data
@@ -648,6 +652,11 @@ class Reach(base.Task):
         self._t = int(step)
         if self._t == self.steps:
             self._finish_episode(physics)
+
+    def record_excitation(self, u) -> None:
+        """Take ``u`` (N,) as the excitation an external loop applied in the last step (after
+        execution noise): the observation's ``excitation``."""
+        self._excitation = np.array(u, dtype=np.float64)
 
     def get_observation(self, physics):
         angles, velocities, target, target_velocity = self.observed()
