@@ -15,7 +15,6 @@ import subprocess
 import sys
 import tempfile
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
@@ -108,10 +107,14 @@ def test_a_full_disk_is_one_line_naming_the_file(tmp_path, monkeypatch):
 
 
 def test_ctrl_c_while_starting_exits_130_without_a_traceback(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "ptl_mj.train", "-K", "1", "-T", "20", "--quiet",
-                             "--out", str(tmp_path / "run")], cwd=ROOT, stdout=subprocess.PIPE,
+    # -X importtime reports each finished import: Ctrl-C once NumPy is in, while the libraries
+    # still load (a fixed delay would land in Python's own start-up on a busy machine)
+    proc = subprocess.Popen([sys.executable, "-X", "importtime", "-m", "ptl_mj.train", "-K", "1", "-T", "20",
+                             "--quiet", "--out", str(tmp_path / "run")], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(0.4)  # importing torch and MuJoCo takes longer
+    for line in proc.stderr:
+        if line.rstrip().split("|")[-1].strip() == "numpy":
+            break
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err and "interrupted" in err, err
