@@ -45,6 +45,7 @@ paper: setup
 
 figures: setup
 	$(PY) -m ptl_mj.figures results/paper --out results/paper/figures
+	$(PY) -m ptl_mj.figures results/arm26 --out results/arm26/figures
 
 videos: setup
 	$(PY) -m ptl_mj.render results/paper/ptl_noise-seed0 --label "PTL with noises" --preset readme \
