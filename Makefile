@@ -43,6 +43,8 @@ bench: setup
 paper: setup
 	$(PY) -m ptl_mj.train --config paper --out results/paper
 
+# Figures 8-11 read the runs' trajectory.npz, which is not committed: run `make paper` (and
+# `python -m ptl_mj.train --config arm26_paper --out results/arm26`) first
 figures: setup
 	$(PY) -m ptl_mj.figures results/paper --out results/paper/figures
 	$(PY) -m ptl_mj.figures results/arm26 --out results/arm26/figures
