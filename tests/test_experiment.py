@@ -5,6 +5,8 @@ from pathlib import Path
 
 import pytest
 
+from ptl_mj.files import read_toml
+
 from ptl_mj.learn import config as configs
 from ptl_mj.learn import experiment
 from ptl_mj.viz import figures
@@ -222,6 +224,17 @@ def test_resume_continues_an_experiment_begun_in_part(tmp_path):
         assert strip(rundir.read_metrics(part / directory)) == strip(whole), directory
 
 
+def _check_baseline_config(path, raw):
+    pytest.importorskip("stable_baselines3", reason="the gym extra is not installed")
+    from ptl_mj.baselines import config as baseline_configs
+    from ptl_mj.baselines import search
+
+    if "space" in raw:
+        search.load(path)
+    else:
+        baseline_configs.build(raw["baselines"]["algo"], None, False, 10_000, 0, raw=raw, source=str(path))
+
+
 def test_every_bundled_config_loads_and_the_study_names_its_cells_once():
     """Each shipped TOML (run, experiment, search) validates with every run it plans; the study's
     experiments (read together by ``python -m ptl_mj.study``, which keys cells by run name) plan no
@@ -230,6 +243,10 @@ def test_every_bundled_config_loads_and_the_study_names_its_cells_once():
     study = {}
     for path in sorted(root.rglob("*.toml")):
         name = path.relative_to(root).with_suffix("").as_posix()
+        raw = read_toml(path)
+        if "algo" in raw or "baselines" in raw:  # a Stable-Baselines3 config or search (the gym extra's)
+            _check_baseline_config(path, raw)
+            continue
         if not experiment.is_experiment(name):
             configs.load(name)
             continue
