@@ -1,6 +1,7 @@
 """The conventional Q-network: SB3's DQN over discrete excitation increments, and the baselines' search."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -157,3 +158,21 @@ def test_a_search_records_each_trial_and_continues_where_it_stopped(tmp_path, ca
     assert record["trials"][0] == first[0] and len(record["trials"]) == 2
     assert record["best"]["score"] == min(t["score"] for t in record["trials"])
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == record["best"]
+
+
+def test_seeds_train_an_experiment_of_runs_and_resume_keeps_the_finished_ones(tmp_path, capsys):
+    argv = ["--algo", "dqn", "--steps", "100", "--seeds", "0", "1", "--no-noise", *DQN_TINY, "--out", str(tmp_path)]
+    assert cli.main(argv) == 0
+    results = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert [r["seed"] for r in results] == [0, 1]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dqn-seed0", "dqn-seed1"]
+    assert (tmp_path / "dqn-seed1" / "evaluation.json").is_file()
+    shutil.rmtree(tmp_path / "dqn-seed1")
+    assert cli.main([*argv, "--resume"]) == 0
+    out = capsys.readouterr().out
+    again = json.loads(out.strip().splitlines()[-1])
+    assert "dqn-seed0: finished, kept" in out and again[0] == results[0]
+    assert {k: v for k, v in again[1].items() if k != "train_wall_s"} == \
+        {k: v for k, v in results[1].items() if k != "train_wall_s"}  # the same seed: the same run
+    code = cli.main(["--algo", "dqn", "--steps", "100", "--seeds", "3", "3", *DQN_TINY, "--out", str(tmp_path / "x")])
+    assert code == 2 and "a seed is given twice" in capsys.readouterr().err and not (tmp_path / "x").exists()

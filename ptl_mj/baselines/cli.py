@@ -1,9 +1,11 @@
-"""``python -m ptl_mj.baselines --algo ppo|sac --task reach_stable [--phased] --steps N --seed S --out DIR``.
+"""``python -m ptl_mj.baselines --algo ppo|sac|dqn --task reach_stable [--phased] --steps N --seed S --out DIR``.
 
 Trains a Stable-Baselines3 agent on the task's Gymnasium environment (:mod:`ptl_mj.gym`) and writes
 a run directory that ``python -m ptl_mj.figures`` and ``python -m ptl_mj.render`` read
 (:mod:`ptl_mj.baselines.train`). ``--config FILE`` and ``--set KEY=VALUE`` change the agent's settings
 (:mod:`ptl_mj.baselines.config`); the last line printed is the evaluation episode's metrics as JSON.
+``--seeds S [S ...]`` trains one run per seed, one after the other, into ``DIR/<name>-seed<S>``
+(the learner's experiments name runs so); the last line is then the list of their metrics.
 
 ``python -m ptl_mj.baselines --evaluate DIR [DIR ...] [--d D]`` replays each finished run's
 trained policy for one deterministic episode at phase D (default 1, the precise trajectory) and
@@ -19,7 +21,8 @@ from pathlib import Path
 
 from ptl_mj.baselines import config as configs
 from ptl_mj.commands import command
-from ptl_mj.files import InputError, parse_toml, read_toml
+from ptl_mj import rundir
+from ptl_mj.files import InputError, parse_toml, read_json, read_toml
 
 INTERRUPTED = ("interrupted: the checkpoint of the last finished episode is intact; continue with the same "
                "command and --resume")
@@ -75,14 +78,18 @@ def main(argv=None) -> int:
     parser.add_argument("--phased", action="store_true", help="phased targets (eq. 13-17); default d = 1")
     parser.add_argument("--no-noise", action="store_true", help="sensor and execution noise off (default on)")
     parser.add_argument("--steps", type=int, required=True, help="sample budget in 1 ms environment steps")
-    parser.add_argument("--seed", type=int, help="the seed (default: the config's, else 0)")
+    seeds = parser.add_mutually_exclusive_group()
+    seeds.add_argument("--seed", type=int, help="the seed (default: the config's, else 0)")
+    seeds.add_argument("--seeds", type=int, nargs="+", metavar="S",
+                       help="one run per seed, in --out/<name>-seed<S> (the runs of an experiment)")
     parser.add_argument("--out", type=Path, required=True, help="the run directory")
     parser.add_argument("--config", type=Path, help="a TOML file with [baselines] (and [task]) settings")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="one setting, e.g. learning_rate=1e-4, net=[128,128], task.kappa=0.03 (repeatable)")
     parser.add_argument("--checkpoint-every", type=int, default=1, metavar="EPISODES",
                         help="training episodes between checkpoints (default 1)")
-    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint "
+                        "(with --seeds: keep the finished runs, continue the others, start the missing ones)")
     parser.add_argument("--force", action="store_true", help="overwrite a run in --out")
     parser.add_argument("--envs", type=int, metavar="N",
                         help="environments stepped together, batched in one compiled call (baselines.envs)")
@@ -106,15 +113,32 @@ def main(argv=None) -> int:
         if not isinstance(raw.get(table, {}), dict):
             raise configs.ConfigError(f"{args.config}: [{table}] must be a table")
         raw[table] = {**raw.get(table, {}), **values}
-    cfg = configs.build(args.algo, args.task, args.phased, args.steps, args.seed, noise=not args.no_noise,
-                        raw=raw, source=str(args.config or "--set"))
-    runner.check_task(cfg, str(args.config or "[task]"))
-    if args.stop_at is not None and not cfg["baselines"]["action_repeat"] <= args.stop_at <= cfg["steps"]:
-        raise configs.ConfigError(f"--stop-at must lie in [action_repeat, --steps = {cfg['steps']}], got {args.stop_at}")
-    result = runner.train(cfg, args.out, resume=args.resume, force=args.force, progress=not args.quiet,
-                          checkpoint_every=args.checkpoint_every, subproc=args.subproc, stop_at=args.stop_at)
-    print(f"{cfg['name']} seed {cfg['seed']}: {result['samples']:,} samples, {result['episodes']} episodes in "
-          f"{result['train_wall_s']:.0f} s; evaluation: mean hand error {result['mean_hand_error_cm']:.3f} cm, "
-          f"final {result['final_hand_error_cm']:.3f} cm, d = {result['d']}")
-    print(json.dumps(result))
+    plans = []
+    for seed in args.seeds or [args.seed]:
+        cfg = configs.build(args.algo, args.task, args.phased, args.steps, seed, noise=not args.no_noise,
+                            raw=raw, source=str(args.config or "--set"))
+        out = args.out / f"{cfg['name']}-seed{cfg['seed']}" if args.seeds else args.out
+        plans.append((cfg, out))
+    if args.seeds and len({out for _, out in plans}) != len(plans):
+        raise configs.ConfigError(f"--seeds {' '.join(map(str, args.seeds))}: a seed is given twice")
+    runner.check_task(plans[0][0], str(args.config or "[task]"))
+    if args.stop_at is not None and not plans[0][0]["baselines"]["action_repeat"] <= args.stop_at <= args.steps:
+        raise configs.ConfigError(f"--stop-at must lie in [action_repeat, --steps = {args.steps}], got {args.stop_at}")
+    results = []
+    for cfg, out in plans:
+        resume = args.resume
+        if args.seeds and args.resume:  # an experiment resumed: finished runs are kept, new ones start
+            finished = out / runner.EVALUATION
+            if finished.is_file() and read_json(finished).get("samples", 0) >= cfg["steps"] and args.stop_at is None:
+                results.append(read_json(finished))
+                print(f"{out}: finished, kept", flush=True)
+                continue
+            resume = rundir.holds_run(out)
+        result = runner.train(cfg, out, resume=resume, force=args.force, progress=not args.quiet,
+                              checkpoint_every=args.checkpoint_every, subproc=args.subproc, stop_at=args.stop_at)
+        print(f"{cfg['name']} seed {cfg['seed']}: {result['samples']:,} samples, {result['episodes']} episodes in "
+              f"{result['train_wall_s']:.0f} s; evaluation: mean hand error {result['mean_hand_error_cm']:.3f} cm, "
+              f"final {result['final_hand_error_cm']:.3f} cm, d = {result['d']}", flush=True)
+        results.append(result)
+    print(json.dumps(results if args.seeds else results[0]))
     return 0
