@@ -129,8 +129,6 @@ def trial_config(settings: dict, params: dict, seed, source: str = "search") -> 
     """The resolved baseline config of one run of a trial (``params``: the sampled ``[baselines]`` values)."""
     raw = {"task": copy.deepcopy(settings["task"]),
            "baselines": {**copy.deepcopy(settings["baselines"]), **{k: _value(v) for k, v in params.items()}}}
-    if settings["algo"] != "ppo" and isinstance(raw["baselines"].get("learning_rate"), int):
-        raw["baselines"]["learning_rate"] = float(raw["baselines"]["learning_rate"])
     return configs.build(settings["algo"], None, False, settings["steps"], seed, noise=settings["noise"],
                          raw=raw, source=source)
 
