@@ -472,6 +472,12 @@ def _gym_main(argv) -> int:
     return gym_bench.main(argv) or 0
 
 
+def _sac_main(argv) -> int:
+    from ptl_mj.baselines import throughput  # the gym extra: its own module and options
+
+    return throughput.main(argv)
+
+
 def _vec_main(argv) -> int:
     from ptl_mj.gym import bench as gym_bench  # the gym extra: its own module and options
 
@@ -574,6 +580,8 @@ DELEGATED = {
     "gym": ("steps/s of the Gymnasium env vs dm_control env.step vs bare mj_step (ptl_mj.gym.bench)", _gym_main),
     "vec": ("steps/s of the batched env for N arms vs bare mj_step x cores, gym, Sync/Async/SubprocVecEnv "
             "(ptl_mj.gym.bench)", _vec_main),
+    "sac": ("samples/s of SAC training on the batched env: SB3 vs SBX, minibatch and gradient steps "
+            "(ptl_mj.baselines.throughput)", _sac_main),
     "sweep": ("runs/minute of a sweep: one at a time, on threads, on Ray (the ray extra)", _sweep_main),
 }
 

@@ -83,6 +83,13 @@ def test_a_bad_command_line_value_is_one_line_naming_it(tmp_path, argv, key):
     assert not (tmp_path / "run").exists()
 
 
+def test_a_baseline_config_given_to_the_learner_names_the_command_that_runs_it(tmp_path):
+    code, err = train_cli("--config", ROOT / "train" / "baselines" / "ppo.toml", "-K", "1",
+                          "--out", tmp_path / "run", "--quiet")
+    assert code == 2 and "[baselines]" in one_error_line(err) and "python -m ptl_mj.baselines" in err
+    assert not (tmp_path / "run").exists()
+
+
 def test_configs_that_are_not_utf8_are_named(tmp_path):
     path = tmp_path / "latin1.toml"
     path.write_bytes("# Müller\nseed = 1\n".encode("latin-1"))

@@ -100,7 +100,8 @@ BAD = [("step", "--steps", "0"), ("step", "--repeats", "-1"), ("env", "--steps",
        ("train", "--steps", "0"), ("train", "--config", "no_such_config"), ("train", "--runs", "0"),
        ("render", "--seconds", "0"), ("render", "--seconds", "nan"), ("render", "--preset", "no_such_preset"),
        ("gym", "--steps", "0"), ("gym", "--reward", "distance"), ("sweep", "--runs", "0"), ("sweep", "-K", "0"),
-       ("no_such_command",), ("step", "--steps", "many")]
+       ("sac", "--steps", "0"), ("sac", "--batch-size", "0"), ("sac", "--warmup", "10"),
+       ("sac", "--config", "no_such_file.toml"), ("no_such_command",), ("step", "--steps", "many")]
 
 
 @pytest.mark.parametrize("argv", BAD, ids=" ".join)
@@ -119,7 +120,9 @@ def test_bench_measures_and_exits_0_with_json_last(argv):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("argv", [("train", "--steps", "20", "--repeats", "1", "--config", "ptl"),
-                                  ("render", "--seconds", "0.1")], ids=" ".join)
+                                  ("render", "--seconds", "0.1"),
+                                  ("sac", "--impl", "sb3", "--envs", "2", "--batch-size", "16", "--steps", "40",
+                                   "--warmup", "1002")], ids=" ".join)
 def test_bench_train_and_render_exit_0_with_json_last(argv, monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "osmesa"))
     code, out, err = quiet(bench.main, *argv)

@@ -121,7 +121,7 @@ def _worker_env(cfg: dict) -> gymnasium.Env:
     return make_env(cfg)
 
 
-def _agent(cfg: dict, env, seed: int, evaluation: bool = False):
+def agent(cfg: dict, env, seed: int, evaluation: bool = False):
     """A fresh SB3 agent of ``cfg`` on ``env`` (``evaluation``: a one-transition replay buffer, for
     loading weights into). SB3's own refusals become a :class:`~ptl_mj.baselines.config.ConfigError`."""
     from stable_baselines3 import DQN, PPO, SAC
@@ -156,7 +156,7 @@ def _agent(cfg: dict, env, seed: int, evaluation: bool = False):
         raise
 
 
-def _vec_env(cfg: dict, subproc: bool = False):
+def vec_env(cfg: dict, subproc: bool = False):
     """The ``envs`` training envs: batched (:class:`ptl_mj.gym.sb3.ReachSB3VecEnv`, every arm in one
     compiled call, bit for bit SB3's ``DummyVecEnv`` over :func:`make_env`), or in worker processes."""
     from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
@@ -505,9 +505,9 @@ def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started
 
     state = prepare_run(out, cfg, resume, force)
     torch.set_num_threads(1)  # reproducible, and one core per run
-    vec = _vec_env(cfg, subproc)
+    vec = vec_env(cfg, subproc)
     try:
-        model = _agent(cfg, vec, cfg["seed"])
+        model = agent(cfg, vec, cfg["seed"])
         rows, done = [], 0
         redo = [int(p.stem.removeprefix("evaluation_d")) for p in derived(out)
                 if p.stem.removeprefix("evaluation_d").isdigit()] if not force else []
@@ -625,9 +625,9 @@ def reevaluate(out, d: int = 1) -> dict:
     with rundir.RunLock(out):
         state = load_checkpoint(out / CHECKPOINT)
         torch.set_num_threads(1)
-        vec = _vec_env(cfg)
+        vec = vec_env(cfg)
         try:
-            model = _agent(cfg, vec, cfg["seed"], evaluation=True)
+            model = agent(cfg, vec, cfg["seed"], evaluation=True)
             restore(model, vec, state, out / CHECKPOINT)
             try:
                 metrics, _ = evaluate(cfg, model, vec, d=d)

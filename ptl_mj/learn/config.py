@@ -151,6 +151,9 @@ def validate(raw: dict, source: str = "config", name: str = "config") -> dict:
     for key, value in raw.items():
         if key in ("name", "model"):
             continue
+        if key == "baselines":
+            raise ConfigError(f"{source}: a [baselines] table makes this a baseline's config: run it with "
+                              f"python -m ptl_mj.baselines --algo ALGO --config {source} --steps N --out DIR")
         if key not in DEFAULTS:
             raise ConfigError(f"{source}: unknown key {key!r}; valid: name, {', '.join(DEFAULTS)}")
         if isinstance(DEFAULTS[key], dict):
