@@ -298,7 +298,7 @@ def test_a_missing_or_truncated_file_the_evaluation_needs_is_named(finished, tmp
     code, _, err = quiet(cli.main, "--evaluate", run)
     assert code == 2 and f"{run / 'policy.pt'} is missing" in one_error_line(err)
     legacy = tmp_path / "legacy"  # a committed run of the earlier version: its results, no model
-    shutil.copytree(ROOT / "results" / "baselines" / "ppo-seed0", legacy)
+    shutil.copytree(ROOT / "results" / "baselines" / "ppo_5M" / "ppo-seed0", legacy)
     code, _, err = quiet(cli.main, "--evaluate", legacy)
     assert code == 2 and "state.json" in one_error_line(err) and "--force" in err
 

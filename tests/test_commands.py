@@ -158,7 +158,7 @@ def baseline_runs(tmp_path):
     import shutil
 
     folder = tmp_path / "runs"
-    for name in ("ppo-seed0", "ppo-seed1"):
+    for name in ("ppo_phased-seed0", "ppo_phased-seed1"):
         (folder / name).mkdir(parents=True)
         for f in RUN_FILES:
             shutil.copy(ROOT / "results" / "baselines" / name / f, folder / name / f)
@@ -179,7 +179,7 @@ def baseline_runs(tmp_path):
     ("config.toml", lambda t: t + "\n\xff", None),
 ])
 def test_summary_refuses_corrupt_input_naming_the_file_before_writing(baseline_runs, name, damage, says):
-    path = baseline_runs / "ppo-seed1" / name
+    path = baseline_runs / "ppo_phased-seed1" / name
     if says is None:  # not UTF-8
         path.write_bytes(path.read_bytes() + b"\n\xff")
         says = "not UTF-8"
