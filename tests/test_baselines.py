@@ -14,6 +14,7 @@ import pytest
 from ptl_mj import rundir
 from ptl_mj.baselines import cli, summary
 from ptl_mj.baselines import config as configs
+from ptl_mj.baselines import train as runner
 from ptl_mj.viz import figures
 
 TINY = ["--set", "task.duration=0.05", "--set", "net=[8]", "--set", "action_repeat=1", "--quiet"]
@@ -117,11 +118,26 @@ def test_resume_continues_and_refuses_another_config(tmp_path, capsys):
     assert code == 2 and "--resume" in capsys.readouterr().err
 
 
+def test_a_linear_schedule_takes_the_learning_rate_to_0_at_the_end_of_the_budget(tmp_path):
+    code, out = train(tmp_path, "lin", "--set", "lr_schedule=linear", "--set", "learning_rate=1e-3", steps=128)
+    assert code == 0
+    cfg = configs.loads((out / "config.toml").read_text(), "config.toml")
+    assert cfg["baselines"]["lr_schedule"] == "linear"
+    for schedule, last in (("linear", 0.0), ("constant", 1e-3)):
+        cfg["baselines"]["lr_schedule"] = schedule
+        vec = runner.vec_env(cfg)
+        model = runner.agent(cfg, vec, 0)
+        model.learn(total_timesteps=128)  # two rollouts of 64: the last update at none of the budget left
+        assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(last)
+        vec.close()
+
+
 @pytest.mark.parametrize("args, message", [
     (["--set", "bogus=1"], "unknown key baselines.'bogus'"),
     (["--set", "learning_rate=fast"], "baselines.learning_rate must be float"),
     (["--set", "task.bogus=1"], "task.bogus: unknown keyword"),
     (["--set", "reward=distance"], "baselines.reward must be one of"),
+    (["--set", "lr_schedule=cosine"], "baselines.lr_schedule must be one of"),
 ])
 def test_bad_settings_are_one_error_line(tmp_path, capsys, args, message):
     code, out = train(tmp_path, "bad", *args)

@@ -32,6 +32,7 @@ ALGOS = ("ppo", "sac", "dqn")
 OFF_POLICY = ("sac", "dqn")  # the algorithms with a replay buffer
 NAME = re.compile(r"(?!\.+$)[A-Za-z0-9_.-]{1,64}")  # a run group's name: a path component everywhere
 TASKS = ("reach_stable", "reach_unstable")
+LR_SCHEDULES = ("constant", "linear")  # SB3's learning_rate as a function of the budget's fraction left
 # SB3's defaults except where a trial on reach_stable (seed 0, 100k samples; results/baselines/TUNING.md)
 # did better: action_repeat 10 (both), PPO's actions in [0, 1] and n_steps 512 agent steps
 COMMON = {
@@ -43,6 +44,7 @@ COMMON = {
     "normalize_reward": False,  # VecNormalize of the return
     "net": [64, 64],  # hidden layers of the policy and value (or Q) networks
     "learning_rate": 3e-4,
+    "lr_schedule": "constant",  # or "linear": learning_rate × the budget's fraction left, to 0 at the end
     "gamma": 0.99,  # discount per agent step
 }
 PPO = {"symmetric_actions": False, "n_steps": 512, "batch_size": 64, "n_epochs": 10, "gae_lambda": 0.95,
@@ -150,6 +152,9 @@ def check(cfg: dict, source: str = "config") -> None:
         raise ConfigError(f"{source}: baselines.net must list layer widths in [1, 2**31], got {b['net']}")
     _range(source, "learning_rate", b["learning_rate"], 0, 1, lo_open=True)
     _range(source, "gamma", b["gamma"], 0, 1, lo_open=True)
+    if b["lr_schedule"] not in LR_SCHEDULES:
+        raise ConfigError(f"{source}: baselines.lr_schedule must be one of {', '.join(LR_SCHEDULES)}, "
+                          f"got {b['lr_schedule']!r}")
     from ptl_mj.gym.env import REWARDS
 
     if b["reward"] not in REWARDS:

@@ -121,13 +121,24 @@ def _worker_env(cfg: dict) -> gymnasium.Env:
     return make_env(cfg)
 
 
+def learning_rate(b: dict):
+    """SB3's ``learning_rate`` for the ``[baselines]`` table ``b``: the number, or for
+    ``lr_schedule = "linear"`` SB3's linear schedule from it to 0 over the whole budget (SB3 passes
+    the fraction left, which a resumed or ``--stop-at`` run keeps counting against the budget)."""
+    if b["lr_schedule"] == "linear":
+        from stable_baselines3.common.utils import LinearSchedule
+
+        return LinearSchedule(b["learning_rate"], 0.0, 1.0)
+    return b["learning_rate"]
+
+
 def agent(cfg: dict, env, seed: int, evaluation: bool = False):
     """A fresh SB3 agent of ``cfg`` on ``env`` (``evaluation``: a one-transition replay buffer, for
     loading weights into). SB3's own refusals become a :class:`~ptl_mj.baselines.config.ConfigError`."""
     from stable_baselines3 import DQN, PPO, SAC
 
     b = cfg["baselines"]
-    common = {"learning_rate": b["learning_rate"], "gamma": b["gamma"], "seed": seed % configs.SEED_LIMIT,
+    common = {"learning_rate": learning_rate(b), "gamma": b["gamma"], "seed": seed % configs.SEED_LIMIT,
               "device": "cpu", "verbose": 0}
     try:
         if b["algo"] == "ppo":
