@@ -478,6 +478,12 @@ def _sac_main(argv) -> int:
     return throughput.main(argv)
 
 
+def _ppo_main(argv) -> int:
+    from ptl_mj.baselines import throughput  # the gym extra: its own module and options
+
+    return throughput.main_ppo(argv)
+
+
 def _vec_main(argv) -> int:
     from ptl_mj.gym import bench as gym_bench  # the gym extra: its own module and options
 
@@ -582,6 +588,8 @@ DELEGATED = {
             "(ptl_mj.gym.bench)", _vec_main),
     "sac": ("samples/s of SAC training on the batched env: SB3 vs SBX, minibatch and gradient steps "
             "(ptl_mj.baselines.throughput)", _sac_main),
+    "ppo": ("samples/s of PPO training on the batched env: SB3 vs SBX, rollout, minibatch and epochs "
+            "(ptl_mj.baselines.throughput)", _ppo_main),
     "sweep": ("runs/minute of a sweep: one at a time, on threads, on Ray (the ray extra)", _sweep_main),
 }
 

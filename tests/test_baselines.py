@@ -118,6 +118,40 @@ def test_resume_continues_and_refuses_another_config(tmp_path, capsys):
     assert code == 2 and "--resume" in capsys.readouterr().err
 
 
+def test_a_seed_whose_physics_fails_is_one_line_and_the_other_seeds_go_on(tmp_path, capsys, monkeypatch):
+    from ptl_mj.physics.actuation import MuscleStateError
+
+    real = runner.train
+
+    def train_failing_seed_4(cfg, out, **kwargs):
+        if cfg["seed"] == 4:
+            raise MuscleStateError("muscle 'm' has an invalid state at t = 0.0100 s")
+        return real(cfg, out, **kwargs)
+
+    monkeypatch.setattr(runner, "train", train_failing_seed_4)
+    code = cli.main(["--algo", "ppo", "--steps", "128", "--seeds", "3", "4", "5", "--out", str(tmp_path), *PPO_TINY])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert f"error: {tmp_path / 'ppo-seed4'}: muscle 'm' has an invalid state" in err
+    assert "1 of 3 seeds failed" in err.splitlines()[-1]
+    assert (tmp_path / "ppo-seed3" / "evaluation.json").is_file() and (tmp_path / "ppo-seed5" / "evaluation.json").is_file()
+
+
+def test_an_evaluation_episode_the_physics_cannot_finish_is_named(finished, tmp_path, capsys, monkeypatch):
+    from ptl_mj.gym import ReachEnv
+    from ptl_mj.physics.actuation import MuscleStateError
+
+    def step(self, action):
+        raise MuscleStateError("muscle 'm' has an invalid state at t = 0.0010 s")
+
+    monkeypatch.setattr(ReachEnv, "step", step)
+    before = {p.name: p.read_bytes() for p in finished.iterdir() if p.is_file()}
+    assert cli.main(["--evaluate", str(finished)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: the evaluation episode (the deterministic policy at d = 1) failed: muscle 'm'")
+    assert {p.name: p.read_bytes() for p in finished.iterdir() if p.is_file()} == before
+
+
 def test_a_linear_schedule_takes_the_learning_rate_to_0_at_the_end_of_the_budget(tmp_path):
     code, out = train(tmp_path, "lin", "--set", "lr_schedule=linear", "--set", "learning_rate=1e-3", steps=128)
     assert code == 0

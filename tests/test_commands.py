@@ -101,7 +101,8 @@ BAD = [("step", "--steps", "0"), ("step", "--repeats", "-1"), ("env", "--steps",
        ("render", "--seconds", "0"), ("render", "--seconds", "nan"), ("render", "--preset", "no_such_preset"),
        ("gym", "--steps", "0"), ("gym", "--reward", "distance"), ("sweep", "--runs", "0"), ("sweep", "-K", "0"),
        ("sac", "--steps", "0"), ("sac", "--batch-size", "0"), ("sac", "--warmup", "10"),
-       ("sac", "--config", "no_such_file.toml"), ("no_such_command",), ("step", "--steps", "many")]
+       ("sac", "--config", "no_such_file.toml"), ("ppo", "--n-steps", "0"), ("ppo", "--gradient-steps", "2"),
+       ("ppo", "--batch-size", "100000"), ("no_such_command",), ("step", "--steps", "many")]
 
 
 @pytest.mark.parametrize("argv", BAD, ids=" ".join)
@@ -122,7 +123,9 @@ def test_bench_measures_and_exits_0_with_json_last(argv):
 @pytest.mark.parametrize("argv", [("train", "--steps", "20", "--repeats", "1", "--config", "ptl"),
                                   ("render", "--seconds", "0.1"),
                                   ("sac", "--impl", "sb3", "--envs", "2", "--batch-size", "16", "--steps", "40",
-                                   "--warmup", "1002")], ids=" ".join)
+                                   "--warmup", "1002"),
+                                  ("ppo", "--impl", "sb3", "--envs", "2", "--n-steps", "16", "--batch-size", "8",
+                                   "--n-epochs", "1", "--steps", "20", "--warmup", "1")], ids=" ".join)
 def test_bench_train_and_render_exit_0_with_json_last(argv, monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "osmesa"))
     code, out, err = quiet(bench.main, *argv)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ptl_mj.baselines import config as configs
 from ptl_mj.commands import command
-from ptl_mj import rundir
+from ptl_mj import commands, rundir
 from ptl_mj.files import InputError, parse_toml, read_json, read_toml
 
 INTERRUPTED = ("interrupted: the checkpoint of the last finished episode is intact; continue with the same "
@@ -124,7 +124,7 @@ def main(argv=None) -> int:
     runner.check_task(plans[0][0], str(args.config or "[task]"))
     if args.stop_at is not None and not plans[0][0]["baselines"]["action_repeat"] <= args.stop_at <= args.steps:
         raise configs.ConfigError(f"--stop-at must lie in [action_repeat, --steps = {args.steps}], got {args.stop_at}")
-    results = []
+    results, failed = [], []
     for cfg, out in plans:
         resume = args.resume
         if args.seeds and args.resume:  # an experiment resumed: finished runs are kept, new ones start
@@ -134,11 +134,21 @@ def main(argv=None) -> int:
                 print(f"{out}: finished, kept", flush=True)
                 continue
             resume = rundir.holds_run(out)
-        result = runner.train(cfg, out, resume=resume, force=args.force, progress=not args.quiet,
-                              checkpoint_every=args.checkpoint_every, subproc=args.subproc, stop_at=args.stop_at)
+        try:
+            result = runner.train(cfg, out, resume=resume, force=args.force, progress=not args.quiet,
+                                  checkpoint_every=args.checkpoint_every, subproc=args.subproc, stop_at=args.stop_at)
+        except FloatingPointError as err:  # this seed diverged (agent or physics): the other seeds go on
+            if not args.seeds:
+                raise
+            commands.error(f"{out}: {err}")
+            failed.append(out)
+            continue
         print(f"{cfg['name']} seed {cfg['seed']}: {result['samples']:,} samples, {result['episodes']} episodes in "
               f"{result['train_wall_s']:.0f} s; evaluation: mean hand error {result['mean_hand_error_cm']:.3f} cm, "
               f"final {result['final_hand_error_cm']:.3f} cm, d = {result['d']}", flush=True)
         results.append(result)
     print(json.dumps(results if args.seeds else results[0]))
+    if failed:
+        commands.error(f"{len(failed)} of {len(plans)} seeds failed: {', '.join(map(str, failed))}")
+        return commands.BAD_INPUT
     return 0

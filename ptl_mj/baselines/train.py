@@ -52,6 +52,7 @@ from ptl_mj.files import OutputError, atomic_write, read_text, write_json
 from ptl_mj.gym import ReachEnv
 from ptl_mj.gym.increments import ExcitationIncrements, VecExcitationIncrements
 from ptl_mj.learn import config as learn_config
+from ptl_mj.physics.actuation import MuscleStateError
 from ptl_mj.progress import Progress
 from ptl_mj.rundir import COLUMNS, CONFIG, METRICS, TRAJECTORY, RunError
 from ptl_mj.suite.rollout import episode_trajectory
@@ -600,7 +601,11 @@ def evaluate(cfg: dict, model, vec, d: int) -> tuple[dict, dict]:
                 action = model.predict(normalize(seen[None]), deterministic=True)[0][0]
                 if agent_view is not None:  # the discrete increment, as the excitations it commands
                     action = agent_view.action(action)
-            obs, _, _, truncated, info = env.step(action)
+            try:
+                obs, _, _, truncated, info = env.step(action)
+            except MuscleStateError as err:  # the policy drove a muscle where its model fails
+                raise MuscleStateError(f"the evaluation episode (the deterministic policy at d = {d}) failed: "
+                                       f"{err}") from None
             rows.append(obs)
             step += 1
         o = np.array(rows)
