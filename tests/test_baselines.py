@@ -172,6 +172,7 @@ def test_a_linear_schedule_takes_the_learning_rate_to_0_at_the_end_of_the_budget
     (["--set", "task.bogus=1"], "task.bogus: unknown keyword"),
     (["--set", "reward=distance"], "baselines.reward must be one of"),
     (["--set", "lr_schedule=cosine"], "baselines.lr_schedule must be one of"),
+    (["--set", "stagger=true", "--subproc"], "baselines.stagger needs the batched env"),
 ])
 def test_bad_settings_are_one_error_line(tmp_path, capsys, args, message):
     code, out = train(tmp_path, "bad", *args)

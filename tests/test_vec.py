@@ -327,6 +327,30 @@ def test_sb3_vec_env_contract():
     env.close()
 
 
+def test_sb3_staggered_starts_cut_each_arms_first_reach_and_keep_the_reaches_apart():
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    n, reach = 4, 40  # KW's 40-step reaches
+    env = VecMonitor(sb3_env(n, stagger=True))
+    env.seed(3)
+    env.reset()
+    ends = {i: [] for i in range(n)}
+    for t in range(1, 3 * reach + 1):
+        before = env.get_attr("d")
+        env.step_async(np.tile(FLEX, (n, 1)))
+        obs, _, dones, infos = env.step_wait()
+        for i in np.flatnonzero(dones).tolist():
+            ends[i].append(t)
+            info = infos[i]
+            assert info["TimeLimit.truncated"] is True and info["terminal_observation"].shape == obs[i].shape
+            if info.get("stagger_cut"):  # a cut reach reports no metrics and leaves the phase where it was
+                assert "episode_metrics" not in info and env.get_attr("d", indices=i) == [before[i]]
+            else:
+                assert info["episode_metrics"]["next_d"] == env.get_attr("d", indices=i)[0]
+    assert ends == {i: list(range(reach * (n - i) // n, 3 * reach + 1, reach)) for i in range(n)}
+    env.close()
+
+
 def test_sb3_ppo_learns_exactly_as_through_dummy_vec_env():
     """A short PPO run (2 rollouts of 2 × 48 steps, so episodes end inside them and PPO
     bootstraps from the terminal observation): the same losses, returns and final weights."""

@@ -122,6 +122,8 @@ def main(argv=None) -> int:
     if args.seeds and len({out for _, out in plans}) != len(plans):
         raise configs.ConfigError(f"--seeds {' '.join(map(str, args.seeds))}: a seed is given twice")
     runner.check_task(plans[0][0], str(args.config or "[task]"))
+    if args.subproc and plans[0][0]["baselines"]["stagger"]:
+        raise configs.ConfigError("baselines.stagger needs the batched env; --subproc steps single envs")
     if args.stop_at is not None and not plans[0][0]["baselines"]["action_repeat"] <= args.stop_at <= args.steps:
         raise configs.ConfigError(f"--stop-at must lie in [action_repeat, --steps = {args.steps}], got {args.stop_at}")
     results, failed = [], []

@@ -40,6 +40,7 @@ COMMON = {
     "symmetric_actions": True,  # actions in [-1, 1] (SB3's advice), mapped to u = (a + 1) / 2
     "action_repeat": 10,  # each agent action is held this many 1 ms steps (1: the task's control rate)
     "envs": 1,  # environments stepped together (SB3 DummyVecEnv; each has its own phase d)
+    "stagger": False,  # arm i's first reach cut after (N - i) / N of it, so the arms' reaches are not in lockstep
     "normalize_obs": True,  # VecNormalize running mean/std of the observation (tendon forces are ~100 N)
     "normalize_reward": False,  # VecNormalize of the return
     "net": [64, 64],  # hidden layers of the policy and value (or Q) networks

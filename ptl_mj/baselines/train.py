@@ -181,7 +181,7 @@ def vec_env(cfg: dict, subproc: bool = False):
     else:
         vec = ReachSB3VecEnv(cfg["task"]["name"], b["envs"], reward=b["reward"],
                              symmetric_actions=b["symmetric_actions"], action_repeat=b["action_repeat"],
-                             **configs.task_kwargs(cfg))
+                             stagger=b["stagger"], **configs.task_kwargs(cfg))
         if b["algo"] == "dqn":
             vec = VecExcitationIncrements(vec, b["increment"], vec.get_attr("observation_slices", [0])[0]["excitation"])
     if not (b["normalize_obs"] or b["normalize_reward"]):

@@ -20,6 +20,15 @@ Infos: with ``infos="final"`` (the default) an env's info is empty except at the
 episode, so no Python runs per arm per step; ``infos="all"`` fills every env's info at every
 step with ``ReachEnv``'s per-step keys (``tracking_error``, ``hand_error``, ``evaluation``, ``d``),
 as ``DummyVecEnv`` does, at a cost per arm. ``VecMonitor`` adds the episode statistics.
+
+Staggered starts: every arm's reach lasts the same number of steps, so arms reset together stay
+in lockstep, and a rollout of n steps per arm holds the same n-step window of the reach from every
+arm (PPO's update then fits one window at a time). ``stagger=True`` cuts arm i's first episode
+short after (N − i) / N of a reach (arm 0's runs whole), as a time limit would: ``dones`` True,
+``TimeLimit.truncated`` True, no ``episode_metrics`` (the reach was not finished), the arm reset
+unseeded (its noise stream goes on) with its phase d unchanged. From then on the arms' reaches
+start i / N of a reach apart, and each is a whole reach of the task. Off by default: with it, sub-env
+i is no longer bit for bit the single env with seed s + i (its first reach is cut).
 """
 
 from __future__ import annotations
@@ -54,7 +63,7 @@ class ReachSB3VecEnv(VecEnv):
     ``reward``, task keywords, …). ``venv`` is the Gymnasium vector env underneath."""
 
     def __init__(self, env_id: str = "ptl_mj/ReachStable-v0", num_envs: int = 1, *, infos: str = "final",
-                 **kwargs: Any):
+                 stagger: bool = False, **kwargs: Any):
         if infos not in INFOS:
             raise ValueError(f"infos must be one of {', '.join(map(repr, INFOS))}, got {infos!r}")
         if "autoreset_mode" in kwargs:
@@ -64,6 +73,11 @@ class ReachSB3VecEnv(VecEnv):
         self._all_infos = infos == "all"
         self._actions: np.ndarray | None = None
         super().__init__(self.venv.num_envs, self.venv.single_observation_space, self.venv.single_action_space)
+        reach = -(-self.venv.get_attr_at([0], "task")[0].steps // self.venv.action_repeat)  # agent steps
+        # agent steps after the first reset at which arm i's first reach is cut (0: never)
+        self._cuts = np.array([reach * (num_envs - i) // num_envs if stagger and i else 0 for i in range(num_envs)])
+        self._agent_steps = 0  # since the first reset
+        self._first_reach = np.zeros(num_envs, dtype=bool)  # arm i is still in the reach its cut would end
 
     # -- VecEnv API
     def reset(self) -> np.ndarray:
@@ -72,6 +86,7 @@ class ReachSB3VecEnv(VecEnv):
         if options is None and any(self._options):
             raise ValueError("reset options must be the same for every env of a ReachSB3VecEnv")
         obs, info = self.venv.reset(seed=seeds, options=options or None)
+        self._agent_steps, self._first_reach = 0, self._cuts > 0
         self.reset_infos = [{"d": int(d)} for d in info["d"]]
         self._reset_seeds()
         self._reset_options()
@@ -97,7 +112,25 @@ class ReachSB3VecEnv(VecEnv):
                 infos[i] = dict(self.venv.last_final_infos[i], terminal_observation=final_obs[i],
                                 **{"TimeLimit.truncated": bool(truncated[i] and not terminated[i])})
                 self.reset_infos[i] = {"d": int(info["d"][i])}
+        self._first_reach &= ~dones
+        self._agent_steps += 1
+        if self._first_reach.any():
+            obs = self._cut(obs, dones, infos)
         return obs, reward.astype(np.float32), dones, infos
+
+    def _cut(self, obs: np.ndarray, dones: np.ndarray, infos: list[dict]) -> np.ndarray:
+        """End the first reach of the arms whose cut is due (``stagger``), as a time limit does."""
+        due = self._first_reach & (self._cuts == self._agent_steps)
+        if not due.any():
+            return obs
+        final = obs[due].copy()
+        obs, info = self.venv.reset(options={"reset_mask": due})
+        for k, i in enumerate(np.flatnonzero(due).tolist()):
+            dones[i] = True
+            infos[i] = {"terminal_observation": final[k], "TimeLimit.truncated": True, "stagger_cut": True}
+            self.reset_infos[i] = {"d": int(info["d"][i])}
+        self._first_reach &= ~due
+        return obs
 
     def close(self) -> None:
         self.venv.close()
