@@ -58,6 +58,7 @@ LOCK = ".lock"
 RUN_FILES = (CONFIG, METRICS, CHECKPOINT, TRAJECTORY, PROVENANCE)
 COLUMNS = ("iteration", "d", "allowed_error", "actual_error", "mean_joint_error_rad", "mean_hand_error_cm",
            "final_hand_error_cm", "mean_excitation", "wall_s")
+INTEGER_COLUMNS = ("iteration", "d")  # written as integers
 TRAJECTORY_KEYS = ("t", "theta", "theta_target", "theta_precise", "excitation", "activation",
                    "tendon_force", "d", "task")
 CHECKPOINT_KEYS = {"config", "iteration", "rows", "learner"}  # config TOML text, iterations done, rows, state

@@ -106,8 +106,10 @@ def test_resume_continues_and_refuses_another_config(tmp_path, capsys):
     code, out = train(tmp_path, "run", steps=128)
     assert code == 0
     first = rundir.read_metrics(out)
+    written = (out / "metrics.csv").read_text().splitlines()
     code, _ = train(tmp_path, "run", "--resume", steps=384)
     assert code == 0
+    assert (out / "metrics.csv").read_text().splitlines()[:len(written)] == written  # the same text, ints as ints
     rows = rundir.read_metrics(out)
     assert without_wall(rows[:len(first)]) == without_wall(first) and len(rows) > len(first)
     assert [r["iteration"] for r in rows] == list(range(1, len(rows) + 1))

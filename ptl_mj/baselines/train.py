@@ -240,7 +240,8 @@ def load_checkpoint(path) -> dict:
         raise RunError(f"{path} is not a ptl_mj.baselines checkpoint")
     try:
         state["timesteps"], state["d"] = int(state["timesteps"]), [int(x) for x in state["d"]]
-        state["rows"] = [{c: float(r[c]) for c in COLUMNS} for r in state["rows"]]
+        state["rows"] = [{c: int(r[c]) if c in rundir.INTEGER_COLUMNS else float(r[c]) for c in COLUMNS}
+                         for r in state["rows"]]
     except (KeyError, TypeError, ValueError) as err:
         raise RunError(f"checkpoint {path} is corrupt ({type(err).__name__}: {err})") from None
     return state
