@@ -21,6 +21,7 @@ PACKAGES = ("ptl-mj", "mujoco", "dm-control", "numpy", "numba", "torch", "scipy"
 NOT_RECORDED = {"recorded": False, "note": "the versions and CPU that produced this result were not recorded"}
 _SIMD_LEVELS = ("AVX512_SKX", "AVX512F", "AVX2", "AVX", "SSE42")  # numpy's names, best first
 _ROOT = Path(__file__).resolve().parents[1]
+RESULTS = "results"  # the committed outputs, left out of "dirty"
 
 
 def _version(name: str) -> str | None:
@@ -30,16 +31,18 @@ def _version(name: str) -> str | None:
         return None
 
 
-def _git() -> dict:
-    """The commit of the checkout the package runs from, and whether it has uncommitted changes."""
+def git_state(root: Path = _ROOT) -> dict:
+    """The commit of the checkout ``root`` (the package's own, by default), and whether it has uncommitted changes
+    outside ``results/`` (the committed outputs, which the documented commands regenerate in
+    place: a run writing there does not make the code that produced it differ from the commit)."""
     def git(*args):
-        return subprocess.run(["git", "-C", str(_ROOT), *args], capture_output=True, text=True,
+        return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True,
                               timeout=10, check=True).stdout.strip()
     try:
-        if Path(git("rev-parse", "--show-toplevel")).resolve() != _ROOT:
+        if Path(git("rev-parse", "--show-toplevel")).resolve() != Path(root).resolve():
             raise ValueError
         commit = git("rev-parse", "HEAD")
-        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no", "--", ".", f":(exclude){RESULTS}"))
     except (OSError, ValueError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}
     return {"commit": commit, "dirty": dirty}
@@ -76,7 +79,7 @@ def record() -> dict:
     return {
         "recorded": True,
         "versions": {"python": platform.python_version(), **{name: _version(name) for name in PACKAGES}},
-        "git": _git(),
+        "git": git_state(),
         "cpu": {"model": _cpu_model(), "machine": platform.machine(), **_simd()},
         "platform": platform.platform(),
     }

@@ -456,3 +456,26 @@ def test_kill_9_at_many_random_points_resumes_exactly(whole, tmp_path):
         proc.wait()
         check_consistent(out, whole, f"timed kill {k}")
         resume_and_compare(out, whole)
+
+
+def test_provenance_dirty_means_code_changed_not_results_regenerated(tmp_path):
+    """A run that rewrites the committed results/ keeps "dirty" false; a changed source file sets it."""
+    import subprocess
+
+    from ptl_mj import provenance
+
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t", *args],
+                       check=True, capture_output=True)
+
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "run.json").write_text("{}")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("init", "-q")
+    git("add", ".")
+    git("commit", "-qm", "c")
+    assert provenance.git_state(tmp_path)["dirty"] is False
+    (tmp_path / "results" / "run.json").write_text('{"regenerated": true}')
+    assert provenance.git_state(tmp_path)["dirty"] is False
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert provenance.git_state(tmp_path)["dirty"] is True
