@@ -78,6 +78,7 @@ class ReachSB3VecEnv(VecEnv):
         self._cuts = np.array([reach * (num_envs - i) // num_envs if stagger and i else 0 for i in range(num_envs)])
         self._agent_steps = 0  # since the first reset
         self._first_reach = np.zeros(num_envs, dtype=bool)  # arm i is still in the reach its cut would end
+        self._cutting = False  # a cut is still to come (nothing per step once none is)
 
     # -- VecEnv API
     def reset(self) -> np.ndarray:
@@ -87,6 +88,7 @@ class ReachSB3VecEnv(VecEnv):
             raise ValueError("reset options must be the same for every env of a ReachSB3VecEnv")
         obs, info = self.venv.reset(seed=seeds, options=options or None)
         self._agent_steps, self._first_reach = 0, self._cuts > 0
+        self._cutting = bool(self._first_reach.any())
         self.reset_infos = [{"d": int(d)} for d in info["d"]]
         self._reset_seeds()
         self._reset_options()
@@ -112,16 +114,17 @@ class ReachSB3VecEnv(VecEnv):
                 infos[i] = dict(self.venv.last_final_infos[i], terminal_observation=final_obs[i],
                                 **{"TimeLimit.truncated": bool(truncated[i] and not terminated[i])})
                 self.reset_infos[i] = {"d": int(info["d"][i])}
-        self._first_reach &= ~dones
-        self._agent_steps += 1
-        if self._first_reach.any():
+        if self._cutting:
             obs = self._cut(obs, dones, infos)
         return obs, reward.astype(np.float32), dones, infos
 
     def _cut(self, obs: np.ndarray, dones: np.ndarray, infos: list[dict]) -> np.ndarray:
         """End the first reach of the arms whose cut is due (``stagger``), as a time limit does."""
+        self._first_reach &= ~dones
+        self._agent_steps += 1
         due = self._first_reach & (self._cuts == self._agent_steps)
         if not due.any():
+            self._cutting = bool(self._first_reach.any())
             return obs
         final = obs[due].copy()
         obs, info = self.venv.reset(options={"reset_mask": due})
@@ -130,6 +133,7 @@ class ReachSB3VecEnv(VecEnv):
             infos[i] = {"terminal_observation": final[k], "TimeLimit.truncated": True, "stagger_cut": True}
             self.reset_infos[i] = {"d": int(info["d"][i])}
         self._first_reach &= ~due
+        self._cutting = bool(self._first_reach.any())
         return obs
 
     def close(self) -> None:
