@@ -13,7 +13,8 @@ def physics():
 def pytest_configure(config):
     """Two markers, one meaning each. ``make test`` runs every test but the soak ones; ``slow``
     marks what the quick loop ``pytest -m "not slow"`` (under a minute) leaves out: Ray clusters,
-    the wheel build, the viewer's Xvfb window, OpenSim, training and run-directory faults, renders.
+    the wheel build, the viewer's Xvfb window, OpenSim, training and run-directory faults, renders
+    and figures, the site build, fresh interpreters.
     ``soak`` marks long variants that run only when asked for: ``pytest -m soak``."""
     config.addinivalue_line("markers", "slow: left out of the quick loop (pytest -m 'not slow'); make test runs it")
     config.addinivalue_line("markers", "soak: a long variant, run only with -m soak")

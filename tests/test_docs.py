@@ -53,6 +53,7 @@ def test_keyword_table_check_command(tmp_path):
     assert bad.returncode == 2 and bad.stderr.startswith("error: ") and bad.stderr.count("\n") == 1
 
 
+@pytest.mark.slow  # builds the whole site
 def test_site_builds_strict(tmp_path):
     """``mkdocs build --strict``: every page in the nav, every link and anchor resolves, every
     docstring of the API reference renders."""

@@ -70,6 +70,7 @@ def test_the_batched_wrapper_is_the_single_one_bit_for_bit_across_an_autoreset()
     single.close()
 
 
+@pytest.mark.slow  # trains and resumes a run
 def test_a_dqn_run_trains_resumes_and_replays_deterministically(tmp_path, capsys):
     argv = ["--algo", "dqn", "--steps", "200", "--seed", "2", "--no-noise", *DQN_TINY]
     assert cli.main([*argv, "--out", str(tmp_path / "a")]) == 0

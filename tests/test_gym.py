@@ -182,6 +182,7 @@ def test_render_rgb_array_and_close_frees():
     env.close()  # idempotent
 
 
+@pytest.mark.slow  # a fresh interpreter
 def test_make_with_module_prefix_needs_no_import_and_exit_without_close_is_clean():
     code = ("import gymnasium; e = gymnasium.make('ptl_mj.gym:ptl_mj/ReachUnstable-v0', duration=0.01, "
             "sensor_noise=None, render_mode='rgb_array', width=32, height=32); o, _ = e.reset(seed=0); "
@@ -191,6 +192,7 @@ def test_make_with_module_prefix_needs_no_import_and_exit_without_close_is_clean
     assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr
 
 
+@pytest.mark.slow  # runs a benchmark
 def test_bench_gym_prints_json():
     done = subprocess.run([sys.executable, "-m", "ptl_mj.bench", "gym", "--steps", "200", "--repeats", "1"],
                           capture_output=True, text=True, check=True)

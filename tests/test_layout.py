@@ -90,6 +90,7 @@ def test_no_module_uses_another_modules_private_names():
     assert not wrong, "\n".join(wrong)
 
 
+@pytest.mark.slow  # a fresh interpreter per module
 @pytest.mark.parametrize("module", ["ptl_mj", "ptl_mj.suite", "ptl_mj.learn.episode", "ptl_mj.learn.train"])
 def test_import_has_no_side_effect_but_the_gl_choice(module):
     """Importing sets at most MUJOCO_GL/PYOPENGL_PLATFORM and loads no library by hand (ctypes.CDLL)."""

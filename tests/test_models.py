@@ -280,6 +280,7 @@ def test_one_frame_shows_the_target_marker_and_a_panel_bar_per_muscle(model, mon
 
 # -- figures
 
+@pytest.mark.slow  # renders figures
 @pytest.mark.parametrize("model", ["arm26", str(OWN)])
 def test_figures_of_a_models_runs_take_the_method_from_the_config_and_draw_every_muscle(tmp_path, model,
                                                                                          monkeypatch):

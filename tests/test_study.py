@@ -55,6 +55,7 @@ def test_error_per_second_shows_where_it_accrues():
     assert out["mean_hand_error_cm"] == pytest.approx(5.0 / 3)
 
 
+@pytest.mark.slow  # renders figures
 def test_report_table_and_figures_from_run_directories(tmp_path):
     import subprocess
     import sys
