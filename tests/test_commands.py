@@ -102,7 +102,8 @@ BAD = [("step", "--steps", "0"), ("step", "--repeats", "-1"), ("env", "--steps",
        ("gym", "--steps", "0"), ("gym", "--reward", "distance"), ("sweep", "--runs", "0"), ("sweep", "-K", "0"),
        ("sac", "--steps", "0"), ("sac", "--batch-size", "0"), ("sac", "--warmup", "10"),
        ("sac", "--config", "no_such_file.toml"), ("ppo", "--n-steps", "0"), ("ppo", "--gradient-steps", "2"),
-       ("ppo", "--batch-size", "100000"), ("no_such_command",), ("step", "--steps", "many")]
+       ("ppo", "--batch-size", "100000"), ("vec", "--envs", "0"), ("vec", "--envs", "8,x"),
+       ("vec", "--threads", "999"), ("vec", "--arm-steps", "0"), ("no_such_command",), ("step", "--steps", "many")]
 
 
 @pytest.mark.parametrize("argv", BAD, ids=" ".join)
@@ -117,6 +118,20 @@ def test_bench_measures_and_exits_0_with_json_last(argv):
     code, out, err = quiet(bench.main, *argv)
     assert code == 0, err
     assert isinstance(json.loads(out.strip().splitlines()[-1]), dict)
+
+
+@pytest.mark.slow  # worker processes (AsyncVectorEnv, SubprocVecEnv) start by forkserver
+def test_bench_vec_reports_each_n_against_both_limits():
+    code, out, err = quiet(bench.main, "vec", "--envs", "1,2", "--arm-steps", "40", "--repeats", "1",
+                           "--max-processes", "1")
+    assert code == 0, err
+    result = json.loads(out.strip().splitlines()[-1])
+    assert set(result["n"]) == {"1", "2"}
+    assert result["all_cores_mj_step_steps_per_s"] > 0 and result["limit_steps_per_s"] > 0
+    for row in result["n"].values():
+        assert 0 < row["vec_fraction_of_all_cores"] and 0 < row["vec_fraction_of_limit"]
+        assert {"sync_steps_per_s", "sb3_steps_per_s", "vec_cpu_us_per_step"} <= set(row)
+    assert "async_steps_per_s" in result["n"]["1"] and "async_steps_per_s" not in result["n"]["2"]
 
 
 @pytest.mark.slow

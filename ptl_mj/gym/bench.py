@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import time
 
 import gymnasium
@@ -134,7 +135,25 @@ def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_proc
         n = min(arm_steps, 5000)
         return _time(lambda: single.step(a), n)
 
-    bare_rates, single_rates = [], []
+    # the limit measured: one bare loop per core, all at once, each on its own arm (the cores'
+    # shared caches, memory bandwidth and clock are then what they are under the batch)
+    others = [suite.load("ptl_arm", "reach_stable", task_kwargs={"random": 0, "duration": 10.0})
+              for _ in range(cores - 1)]
+
+    def bare_all_cores() -> float:
+        envs = [bare_env, *others]
+        for env in envs:
+            env.reset()
+        threads = [threading.Thread(target=physics_steps, args=(env.physics.model.ptr, env.physics.data.ptr, controls))
+                   for env in envs]
+        start = time.perf_counter()
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        return len(envs) * arm_steps / (time.perf_counter() - start)
+
+    bare_rates, parallel_rates, single_rates = [], [], []
     try:
         for n in envs:
             steps = max(20, arm_steps // n)
@@ -179,6 +198,7 @@ def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_proc
                                 cpu_rates.append(cpu)
                     if r:
                         bare_rates.append(bare())
+                        parallel_rates.append(bare_all_cores())
                         single_rates.append(single_rate())
                 mj = max(bare_rates)
                 row = {f"{name}_steps_per_s": round(max(v), 1) for name, v in rates.items()}
@@ -186,26 +206,30 @@ def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_proc
                 row["vec_cpu_us_per_step"] = round(1e6 / max(cpu_rates), 3)
                 row["vec_cost_vs_mj_step"] = round(mj / max(cpu_rates), 3)
                 row["vec_fraction_of_limit"] = round(max(rates["vec"]) / (mj * cores), 3)
+                row["vec_fraction_of_all_cores"] = round(max(rates["vec"]) / max(parallel_rates), 3)
                 result["n"][str(n)] = row
-                _print_vec_row(n, row, mj, cores, max(single_rates))
+                _print_vec_row(n, row, mj, cores, max(single_rates), max(parallel_rates))
             finally:
                 for env in made.values():
                     env.close()
     finally:
         single.close()
-        bare_env.physics.free()
+        for env in (bare_env, *others):
+            env.physics.free()
     result["load_average"] = round(os.getloadavg()[0], 2)  # the other processes' share of the cores
     result["mj_step_steps_per_s"] = round(max(bare_rates), 1)
     result["limit_steps_per_s"] = round(max(bare_rates) * cores, 1)
+    result["all_cores_mj_step_steps_per_s"] = round(max(parallel_rates), 1)
     result["gym_steps_per_s"] = round(max(single_rates), 1)
     return result
 
 
-def _print_vec_row(n, row, mj, cores, gym_rate) -> None:
+def _print_vec_row(n, row, mj, cores, gym_rate, all_cores) -> None:
     others = "  ".join(f"{name} {row[f'{name}_steps_per_s']:,.0f}" for name in ("sync", "async", "subproc", "sb3")
                        if f"{name}_steps_per_s" in row)
     print(f"N={n:<4} batched {row['vec_steps_per_s']:>11,.0f} steps/s on {row['vec_threads']} threads "
           f"({100 * row['vec_fraction_of_limit']:.0f} % of bare mj_step × {cores} = {mj * cores:,.0f}; "
+          f"{100 * row['vec_fraction_of_all_cores']:.0f} % of {cores} bare loops at once = {all_cores:,.0f}; "
           f"{row['vec_cpu_us_per_step']:.2f} µs CPU per arm-step = {row['vec_cost_vs_mj_step']:.2f} × mj_step)   "
           f"single gym {gym_rate:,.0f}  {others}", flush=True)
 
