@@ -103,7 +103,7 @@ BAD = [("step", "--steps", "0"), ("step", "--repeats", "-1"), ("env", "--steps",
        ("sac", "--steps", "0"), ("sac", "--batch-size", "0"), ("sac", "--warmup", "10"),
        ("sac", "--config", "no_such_file.toml"), ("ppo", "--n-steps", "0"), ("ppo", "--gradient-steps", "2"),
        ("ppo", "--batch-size", "100000"), ("vec", "--envs", "0"), ("vec", "--envs", "8,x"),
-       ("vec", "--threads", "999"), ("vec", "--arm-steps", "0"), ("no_such_command",), ("step", "--steps", "many")]
+       ("vec", "--threads", "999"), ("vec", "--arm-steps", "0"), ("vec", "--helper-polls", "-1"), ("no_such_command",), ("step", "--steps", "many")]
 
 
 @pytest.mark.parametrize("argv", BAD, ids=" ".join)

@@ -23,6 +23,7 @@ from ptl_mj.gym.env import ReachEnv
 # both noises on (execution noise larger than the default so that it matters)
 KW = dict(duration=0.04, goal_joint_angles=(0.05, 0.05), progress_error="precise", execution_noise=1e-3)
 FLEX = np.array([1.0, 0.0, 1.0, 0.0], np.float32)
+THREADS = min(2, vec.available_cores())  # two threads where the machine has two cores
 
 
 def make(n, env_id="ptl_mj/ReachStable-v0", **kwargs):
@@ -79,12 +80,12 @@ def run_both(envs, ref, steps, seed=5, low=0.0, action_seed=0):
 
 def test_make_vec_gives_the_batched_env_for_both_ids():
     for env_id in ptl_mj.gym.IDS:
-        envs = make(2, env_id, num_threads=2)
+        envs = make(2, env_id, num_threads=THREADS)
         assert isinstance(envs, VectorEnv) and isinstance(envs.unwrapped, vec.ReachVectorEnv)
         assert envs.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
         assert envs.single_observation_space == ReachEnv(duration=0.04).observation_space
         assert envs.observation_space.shape == (2, envs.single_observation_space.shape[0])
-        assert envs.action_space.shape == (2, 4) and envs.unwrapped.num_threads == 2
+        assert envs.action_space.shape == (2, 4) and envs.unwrapped.num_threads == THREADS
         assert envs.unwrapped.envs[0].task_name == ptl_mj.gym.IDS[env_id]
         envs.close()
 
@@ -106,11 +107,35 @@ def test_sub_env_i_is_the_single_env_seeded_s_plus_i_across_autoresets():
     (NEXT_STEP: the step after the last resets and ignores the action), phased targets with
     their d shrinking, sensor and execution noise: everything equal to SyncVectorEnv of
     ReachEnv, info layout included."""
-    envs, ref = make(3, num_threads=2), reference(3)
+    envs, ref = make(3, num_threads=THREADS), reference(3)
     assert run_both(envs, ref, 3 * 41 + 2) == 9
     d = envs.unwrapped.d
     assert (d < 40).all() and d.tolist() == [env.d for env in ref.envs]  # the curriculum moved
     envs.close()
+
+
+@pytest.mark.skipif(vec.available_cores() < 2, reason="one core: no helper threads")
+@pytest.mark.parametrize("polls", [0, 10**9], ids=["helpers sleep after each step", "helpers never sleep"])
+def test_helper_threads_that_sleep_or_poll_between_steps(monkeypatch, polls):
+    """Helpers that go to sleep after every step (woken through their locks) and helpers that
+    only poll the step counter give the same episodes, pauses between steps included, and stop
+    when the batch closes."""
+    import threading
+    import time
+
+    monkeypatch.setattr(vec, "HELPER_POLLS", polls)
+    envs, ref = make(4, num_threads=2), reference(4)
+    rng = np.random.default_rng(0)
+    assert_same(envs.reset(seed=3), ref.reset(seed=3), "reset")
+    for k in range(45):
+        if k % 10 == 0:
+            time.sleep(0.01)  # longer than a helper polls
+        a = actions(rng, 4)
+        assert_same(envs.step(a), ref.step(a), f"step {k}")
+    helpers = [t for t in threading.enumerate() if t.name.startswith("ptl_mj-vec-")]
+    assert helpers
+    envs.close()
+    assert not any(thread.is_alive() for thread in helpers)
 
 
 def test_same_step_unstable_hand_reward_symmetric_actions():
@@ -126,7 +151,7 @@ def test_same_step_unstable_hand_reward_symmetric_actions():
 def test_action_repeat_is_the_baselines_wrapper_over_each_arm():
     from ptl_mj.baselines.train import ActionRepeat
 
-    envs = make(3, action_repeat=3, num_threads=2)  # 40 = 13 × 3 + 1: the last step is one step
+    envs = make(3, action_repeat=3, num_threads=THREADS)  # 40 = 13 × 3 + 1: the last step is one step
     ref = SyncVectorEnv([lambda: ActionRepeat(ReachEnv(**KW), 3) for _ in range(3)])
     assert run_both(envs, ref, 2 * 15) == 6
     envs.close()

@@ -236,7 +236,7 @@ def _print_vec_row(n, row, mj, cores, gym_rate, all_cores) -> None:
 
 def main_vec(argv=None) -> int:
     """``python -m ptl_mj.bench vec [--envs 1,8,64,256] [--arm-steps K] [--repeats R] [--max-processes P]
-    [--threads T]``."""
+    [--threads T] [--helper-polls P]``."""
     import argparse
 
     parser = argparse.ArgumentParser(
@@ -251,6 +251,9 @@ def main_vec(argv=None) -> int:
     parser.add_argument("--max-processes", type=int, default=8,
                         help="AsyncVectorEnv/SubprocVecEnv (a process per env) only up to this N (default 8)")
     parser.add_argument("--threads", type=int, default=None, help="the batched env's num_threads (default: the cores)")
+    parser.add_argument("--helper-polls", type=int, default=None,
+                        help="polls of the step counter before a helper thread sleeps (default "
+                             "ptl_mj.gym.vec.HELPER_POLLS; 0: helpers sleep after every step)")
     args = parser.parse_args(argv)
     try:
         envs = tuple(int(x) for x in args.envs.split(","))
@@ -258,10 +261,19 @@ def main_vec(argv=None) -> int:
         parser.error(f"--envs must be comma-separated integers, got {args.envs!r}")
     if any(n <= 0 for n in envs) or args.arm_steps <= 0 or args.repeats <= 0 or args.max_processes < 0:
         parser.error("--envs, --arm-steps and --repeats must be positive, --max-processes >= 0")
-    from ptl_mj.gym.vec import available_cores
+    from ptl_mj.gym import vec
 
-    if args.threads is not None and not 0 < args.threads <= available_cores():
-        parser.error(f"--threads must lie in [1, {available_cores()}] (the cores this process may use)")
-    result = bench_vec(envs, args.arm_steps, args.repeats, args.max_processes, args.threads)
+    if args.threads is not None and not 0 < args.threads <= vec.available_cores():
+        parser.error(f"--threads must lie in [1, {vec.available_cores()}] (the cores this process may use)")
+    if args.helper_polls is not None and args.helper_polls < 0:
+        parser.error("--helper-polls must be >= 0")
+    polls = vec.HELPER_POLLS
+    try:
+        vec.HELPER_POLLS = polls if args.helper_polls is None else args.helper_polls
+        print(f"helper threads poll {vec.HELPER_POLLS} times before they sleep", flush=True)
+        result = bench_vec(envs, args.arm_steps, args.repeats, args.max_processes, args.threads)
+        result["helper_polls"] = vec.HELPER_POLLS
+    finally:
+        vec.HELPER_POLLS = polls
     print(json.dumps(result))
     return 0

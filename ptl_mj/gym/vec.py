@@ -350,19 +350,23 @@ def _call_int(typingctx, fn):
     return types.int32(types.int64), codegen
 
 
-# the batch's counters, int64 words of its ``_control`` array: arms done, episodes ended, then
-# for each thread's block b the next arm of it to claim (blocks: arms bounds[b]..bounds[b+1]-1)
-_DONE, _ENDED, _NEXT = 0, 1, 2
+# the batch's counters, int64 words of its ``_control`` array: arms done, episodes ended, steps
+# begun, the helpers' stop flag, then for each thread's block b the next arm of it to claim
+# (blocks: arms bounds[b]..bounds[b+1]-1)
+_DONE, _ENDED, _STEP, _STOP, _NEXT = 0, 1, 2, 3, 4
+HELPER_POLLS = 2000  # polls (each yielding the core) a helper waits for the next step before it sleeps
 
 
 @numba.njit(cache=True, nogil=True)
 def _begin(control, bounds):
-    """Open a new step: no arm done, no episode ended, then every block's first arm claimable."""
+    """Open a new step: no arm done, no episode ended, every block's first arm claimable, then
+    the step counter the waiting helpers poll."""
     base = control.ctypes.data
     _store(base + 8 * _DONE, 0)
     _store(base + 8 * _ENDED, 0)
     for b in range(bounds.shape[0] - 1):
         _store(base + 8 * (_NEXT + b), bounds[b])
+    _fetch_add(base + 8 * _STEP, 1)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -412,35 +416,72 @@ def _work(control, bounds, block, lead, yield_fn, active, conf, table, fparams, 
     return _load(base + 8 * _ENDED)
 
 
+@numba.njit(cache=True, nogil=True)
+def _serve(control, bounds, block, seen, polls, yield_fn, active, conf, table, fparams, qgroups, dgroups, muscles,
+           directions, dyntype, dynprm, biasprm, actadr, offsets, actions, t_now, force, obs, reward, truncated,
+           tracking, hand, evaluation, status):
+    """A helper thread's steps, without the GIL: wait for a step after step number ``seen``
+    (polling the step counter, yielding the core between polls), take its share of it
+    (:func:`_work`), and again. Returns the last step it joined once ``polls`` polls found no new
+    one (its thread then sleeps until woken), or -1 when the batch stops. So steps that come back
+    to back find their helpers awake: waking a sleeping thread costs tens of microseconds, more on
+    a virtual machine whose idle CPU has halted."""
+    base = control.ctypes.data
+    while True:
+        waited = 0
+        while _load(base + 8 * _STEP) == seen:
+            if _load(base + 8 * _STOP) != 0:
+                return -1
+            waited += 1
+            if waited > polls:
+                return seen
+            if yield_fn != 0:
+                _call_int(yield_fn)
+        seen = _load(base + 8 * _STEP)
+        _work(control, bounds, block, False, yield_fn, active, conf, table, fparams, qgroups, dgroups, muscles,
+              directions, dyntype, dynprm, biasprm, actadr, offsets, actions, t_now, force, obs, reward, truncated,
+              tracking, hand, evaluation, status)
+
+
 class _Helpers:
     """``count`` daemon threads (blocks 1..count) that join each step of a batch (see
-    :func:`_work`): each waits for the next step, then calls the kernel without the GIL."""
+    :func:`_work`): each polls for the next step for a while (:func:`_serve`), then sleeps on
+    its lock until :meth:`wake`."""
 
-    def __init__(self, count: int, control, bounds, args: tuple):
+    def __init__(self, count: int, control, bounds, args: tuple, polls: int):
         self._stop = False
-        self._go = [threading.Lock() for _ in range(count)]  # held while its thread is to wait
+        self._control = control
+        self._go = [threading.Lock() for _ in range(count)]  # held while its thread is to sleep
         for go in self._go:
             go.acquire()
-        self._threads = [threading.Thread(target=self._loop, args=(go, (control, bounds, k + 1, False, *args)),
+        self._threads = [threading.Thread(target=self._loop, args=(go, (control, bounds, k + 1), polls, args),
                                           name=f"ptl_mj-vec-{k + 1}", daemon=True) for k, go in enumerate(self._go)]
         for thread in self._threads:
             thread.start()
 
-    def _loop(self, go, args) -> None:
+    def _loop(self, go, where, polls, args) -> None:
+        seen = 0
         while True:
-            go.acquire()
+            # hold the lock again, then look once more: a step begun after this look is followed
+            # by a wake() that finds the lock held, so no wake-up is lost
+            go.acquire(blocking=False)
+            if self._control[_STEP] == seen and not self._stop:
+                go.acquire()
             if self._stop:
                 return
-            _work(*args)
+            seen = _serve(*where, seen, polls, *args)
+            if seen < 0:
+                return
 
     def wake(self) -> None:
-        """Release each waiting thread (one still busy with the last step joins this one when done)."""
+        """Release each sleeping thread (a polling one sees the step counter move first)."""
         for go in self._go:
             if go.locked():
                 go.release()
 
     def stop(self) -> None:
         self._stop = True
+        self._control[_STOP] = 1
         self.wake()
         for thread in self._threads:
             thread.join()
@@ -636,7 +677,7 @@ class ReachVectorEnv(VectorEnv):
                            self._hand, self._evaluation, self._status)
         self._helpers = None
         if self.num_threads > 1:
-            self._helpers = _Helpers(self.num_threads - 1, self._control, self._bounds, self._work_args)
+            self._helpers = _Helpers(self.num_threads - 1, self._control, self._bounds, self._work_args, HELPER_POLLS)
             weakref.finalize(self, self._helpers.stop)
         self._synced = True
 
