@@ -104,7 +104,7 @@ def _vec_rate(step, actions, steps: int) -> tuple[float, float]:
 def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_processes: int = 8,
               num_threads: int | None = None) -> dict:
     """Steps/s of the batched env for each N in ``envs``, interleaved with its comparisons (a bare
-    compiled ``mj_step`` loop, the single Gymnasium env, ``SyncVectorEnv``/``AsyncVectorEnv`` of
+    compiled ``mj_step`` loop, one such loop per core at once, the single Gymnasium env, ``SyncVectorEnv``/``AsyncVectorEnv`` of
     it, SB3's ``SubprocVecEnv`` of it, and the SB3 adapter); best of ``repeats``. Process-based
     vectorisers (one process per env) only up to ``max_processes`` envs."""
     from gymnasium.vector import AsyncVectorEnv, SyncVectorEnv
@@ -203,7 +203,7 @@ def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_proc
                 mj = max(bare_rates)
                 row = {f"{name}_steps_per_s": round(max(v), 1) for name, v in rates.items()}
                 row["vec_threads"] = made["vec"].num_threads
-                row["vec_cpu_us_per_step"] = round(1e6 / max(cpu_rates), 3)
+                row["vec_cpu_us_per_step"] = round(1e6 / max(cpu_rates), 4)
                 row["vec_cost_vs_mj_step"] = round(mj / max(cpu_rates), 3)
                 row["vec_fraction_of_limit"] = round(max(rates["vec"]) / (mj * cores), 3)
                 row["vec_fraction_of_all_cores"] = round(max(rates["vec"]) / max(parallel_rates), 3)
@@ -216,6 +216,13 @@ def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_proc
         single.close()
         for env in (bare_env, *others):
             env.physics.free()
+    # the rows printed as they came compare with the bare rates measured so far; the JSON with
+    # the best of the whole run
+    mj, all_cores = max(bare_rates), max(parallel_rates)
+    for row in result["n"].values():
+        row["vec_cost_vs_mj_step"] = round(mj * row["vec_cpu_us_per_step"] / 1e6, 3)
+        row["vec_fraction_of_limit"] = round(row["vec_steps_per_s"] / (mj * cores), 3)
+        row["vec_fraction_of_all_cores"] = round(row["vec_steps_per_s"] / all_cores, 3)
     result["load_average"] = round(os.getloadavg()[0], 2)  # the other processes' share of the cores
     result["mj_step_steps_per_s"] = round(max(bare_rates), 1)
     result["limit_steps_per_s"] = round(max(bare_rates) * cores, 1)
