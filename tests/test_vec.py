@@ -94,8 +94,11 @@ def test_default_threads_are_the_cores_at_most_the_arms():
     envs = make(1)
     assert envs.unwrapped.num_threads == 1
     envs.close()
-    envs = make(8, duration=0.001)
+    envs = make(3, duration=0.001)
     assert envs.unwrapped.num_threads == 1  # too few arms to share
+    envs.close()
+    envs = make(8, duration=0.001)
+    assert envs.unwrapped.num_threads == min(vec.available_cores(), 8 // vec.ARMS_PER_THREAD)
     envs.close()
     envs = make(64, duration=0.001)
     assert envs.unwrapped.num_threads == min(vec.available_cores(), 64 // vec.ARMS_PER_THREAD)

@@ -516,12 +516,12 @@ def _positive_int(name, value) -> int:
     return int(value)
 
 
-ARMS_PER_THREAD = 16  # the default num_threads: the cores, at most one thread per this many arms
+ARMS_PER_THREAD = 4  # the default num_threads: the cores, at most one thread per this many arms
 
 
 def _check_threads(num_threads, num_envs) -> int:
     cores = available_cores()
-    if num_threads is None:  # below ~16 arms a thread costs more to wake than its arms take to step
+    if num_threads is None:  # with fewer arms a second thread gains little and keeps a core polling
         return max(1, min(cores, num_envs // ARMS_PER_THREAD))
     num_threads = _positive_int("num_threads", num_threads)
     if num_threads > num_envs:
