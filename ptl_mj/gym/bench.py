@@ -104,9 +104,10 @@ def _vec_rate(step, actions, steps: int) -> tuple[float, float]:
 def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_processes: int = 8,
               num_threads: int | None = None) -> dict:
     """Steps/s of the batched env for each N in ``envs``, interleaved with its comparisons (a bare
-    compiled ``mj_step`` loop, one such loop per core at once, the single Gymnasium env, ``SyncVectorEnv``/``AsyncVectorEnv`` of
-    it, SB3's ``SubprocVecEnv`` of it, and the SB3 adapter); best of ``repeats``. Process-based
-    vectorisers (one process per env) only up to ``max_processes`` envs."""
+    compiled ``mj_step`` loop, one such loop per core at once, the single Gymnasium env,
+    ``SyncVectorEnv``/``AsyncVectorEnv`` of it, SB3's ``SubprocVecEnv`` of it, and the SB3
+    adapter); best of ``repeats``. Process-based vectorisers (one process per env) only up to
+    ``max_processes`` envs."""
     from gymnasium.vector import AsyncVectorEnv, SyncVectorEnv
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
