@@ -127,16 +127,17 @@ def test_helper_threads_that_sleep_or_poll_between_steps(monkeypatch, polls):
     import time
 
     monkeypatch.setattr(vec, "HELPER_POLLS", polls)
+    before = set(threading.enumerate())
     envs, ref = make(4, num_threads=2), reference(4)
+    helpers = [t for t in set(threading.enumerate()) - before if t.name.startswith("ptl_mj-vec-")]
+    assert helpers
     rng = np.random.default_rng(0)
     assert_same(envs.reset(seed=3), ref.reset(seed=3), "reset")
     for k in range(45):
         if k % 10 == 0:
-            time.sleep(0.01)  # longer than a helper polls
+            time.sleep(0.01)  # a pause: a sleeping helper is woken after it, a polling one waits it out
         a = actions(rng, 4)
         assert_same(envs.step(a), ref.step(a), f"step {k}")
-    helpers = [t for t in threading.enumerate() if t.name.startswith("ptl_mj-vec-")]
-    assert helpers
     envs.close()
     assert not any(thread.is_alive() for thread in helpers)
 

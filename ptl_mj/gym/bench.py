@@ -201,15 +201,11 @@ def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_proc
                         bare_rates.append(bare())
                         parallel_rates.append(bare_all_cores())
                         single_rates.append(single_rate())
-                mj = max(bare_rates)
                 row = {f"{name}_steps_per_s": round(max(v), 1) for name, v in rates.items()}
                 row["vec_threads"] = made["vec"].num_threads
                 row["vec_cpu_us_per_step"] = round(1e6 / max(cpu_rates), 4)
-                row["vec_cost_vs_mj_step"] = round(mj / max(cpu_rates), 3)
-                row["vec_fraction_of_limit"] = round(max(rates["vec"]) / (mj * cores), 3)
-                row["vec_fraction_of_all_cores"] = round(max(rates["vec"]) / max(parallel_rates), 3)
                 result["n"][str(n)] = row
-                _print_vec_row(n, row, mj, cores, max(single_rates), max(parallel_rates))
+                _print_vec_row(n, row, max(bare_rates), cores, max(single_rates), max(parallel_rates))
             finally:
                 for env in made.values():
                     env.close()
@@ -219,11 +215,8 @@ def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_proc
             env.physics.free()
     # the rows printed as they came compare with the bare rates measured so far; the JSON with
     # the best of the whole run
-    mj, all_cores = max(bare_rates), max(parallel_rates)
     for row in result["n"].values():
-        row["vec_cost_vs_mj_step"] = round(mj * row["vec_cpu_us_per_step"] / 1e6, 3)
-        row["vec_fraction_of_limit"] = round(row["vec_steps_per_s"] / (mj * cores), 3)
-        row["vec_fraction_of_all_cores"] = round(row["vec_steps_per_s"] / all_cores, 3)
+        row.update(_vec_ratios(row, max(bare_rates), cores, max(parallel_rates)))
     result["load_average"] = round(os.getloadavg()[0], 2)  # the other processes' share of the cores
     result["mj_step_steps_per_s"] = round(max(bare_rates), 1)
     result["limit_steps_per_s"] = round(max(bare_rates) * cores, 1)
@@ -232,13 +225,22 @@ def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_proc
     return result
 
 
+def _vec_ratios(row, mj, cores, all_cores) -> dict:
+    """A row's batched rate against a bare ``mj_step`` (``mj`` steps/s): its CPU cost per arm-step
+    in bare steps, its fraction of ``mj`` × the cores and of ``all_cores`` (the bare loops at once)."""
+    return {"vec_cost_vs_mj_step": round(mj * row["vec_cpu_us_per_step"] / 1e6, 3),
+            "vec_fraction_of_limit": round(row["vec_steps_per_s"] / (mj * cores), 3),
+            "vec_fraction_of_all_cores": round(row["vec_steps_per_s"] / all_cores, 3)}
+
+
 def _print_vec_row(n, row, mj, cores, gym_rate, all_cores) -> None:
     others = "  ".join(f"{name} {row[f'{name}_steps_per_s']:,.0f}" for name in ("sync", "async", "subproc", "sb3")
                        if f"{name}_steps_per_s" in row)
+    ratios = _vec_ratios(row, mj, cores, all_cores)
     print(f"N={n:<4} batched {row['vec_steps_per_s']:>11,.0f} steps/s on {row['vec_threads']} threads "
-          f"({100 * row['vec_fraction_of_limit']:.0f} % of bare mj_step × {cores} = {mj * cores:,.0f}; "
-          f"{100 * row['vec_fraction_of_all_cores']:.0f} % of {cores} bare loops at once = {all_cores:,.0f}; "
-          f"{row['vec_cpu_us_per_step']:.2f} µs CPU per arm-step = {row['vec_cost_vs_mj_step']:.2f} × mj_step)   "
+          f"({100 * ratios['vec_fraction_of_limit']:.0f} % of bare mj_step × {cores} = {mj * cores:,.0f}; "
+          f"{100 * ratios['vec_fraction_of_all_cores']:.0f} % of {cores} bare loops at once = {all_cores:,.0f}; "
+          f"{row['vec_cpu_us_per_step']:.2f} µs CPU per arm-step = {ratios['vec_cost_vs_mj_step']:.2f} × mj_step)   "
           f"single gym {gym_rate:,.0f}  {others}", flush=True)
 
 
