@@ -68,10 +68,10 @@ class Arm26:
             out[:, j] = -(self.lengths(q + dq) - self.lengths(q - dq)) / (2 * h)
         return out
 
-    def simulate(self, q0, excitation, duration: float, dt: float = 1e-3) -> dict[str, np.ndarray]:
+    def simulate(self, q0, excitation, duration: float, dt: float = 1e-3, activation=None) -> dict[str, np.ndarray]:
         """Forward dynamics from rest at ``q0`` with muscles in equilibrium at activation
-        clamp(u(0), a_min, 1). ``excitation(t)`` → (N,) held on [t_k, t_k+1). Returns ``time``,
-        ``angles`` (n+1, M) rad, ``tendon_force`` (n+1, N) N."""
+        clamp(u(0), a_min, 1), or at ``activation`` (N,) where given. ``excitation(t)`` → (N,) held on
+        [t_k, t_k+1). Returns ``time``, ``angles`` (n+1, M) rad, ``tendon_force`` (n+1, N) N."""
         model = _build(self.inactive)
         controller = osim.PrescribedController()
         controller.setName("excitations")
@@ -90,9 +90,10 @@ class Arm26:
         for c, v in zip(coords, q0):
             c.setValue(state, float(v), False)
             c.setSpeedValue(state, 0.0)
+        start = u[0] if activation is None else np.asarray(activation, float)
         for i, (m, c) in enumerate(zip(muscles, controls)):
             c.setValue(float(u[0, i]))
-            m.setActivation(state, float(min(max(u[0, i], m.get_minimum_activation()), 1.0)))
+            m.setActivation(state, float(min(max(start[i], m.get_minimum_activation()), 1.0)))
         state.setTime(0.0)
         model.equilibrateMuscles(state)
         manager = osim.Manager(model)

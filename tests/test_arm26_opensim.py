@@ -184,17 +184,25 @@ PATTERNS = tuple(_patterns(("BIClong",)))
 START = (0.2, 1.2)  # rad: shoulder, elbow at rest
 
 
-@pytest.fixture(scope="module")
-def physics_without_substitutes(tmp_path_factory):
-    """models/arm26.xml with TRIlonghh and BIClonghh out of the tendon paths (TRIlongglen is in none)."""
+def without_substitutes(directory):
+    """models/arm26.xml with TRIlonghh and BIClonghh out of the tendon paths (TRIlongglen is in none),
+    written into ``directory``: its path."""
     from ptl_mj.physics.model import model_path
 
     text = model_path("arm26.xml").read_text()
     text, n = re.subn(r'\s*<geom geom="(TRIlonghh|BIClonghh)"[^>]*/>', "", text)
     assert n == 2
-    path = tmp_path_factory.mktemp("arm26") / "arm26_without_substitutes.xml"
+    path = directory / "arm26_without_substitutes.xml"
     path.write_text(text)
-    p = load_physics(path)
+    return path
+
+
+INACTIVE = ("TRIlongglen", "TRIlonghh", "BIClonghh")  # the wraps off on OpenSim's side to match
+
+
+@pytest.fixture(scope="module")
+def physics_without_substitutes(tmp_path_factory):
+    p = load_physics(without_substitutes(tmp_path_factory.mktemp("arm26")))
     yield p
     p.free()
 
@@ -204,7 +212,7 @@ def test_forward_dynamics_match_opensim(physics_without_substitutes, report, pat
     p = physics_without_substitutes
     names = p.muscle_names()
     excitation = _patterns(names)[pattern]
-    ref = _reference()(names, inactive=("TRIlongglen", "TRIlonghh", "BIClonghh")).simulate(START, excitation, DURATION)
+    ref = _reference()(names, inactive=INACTIVE).simulate(START, excitation, DURATION)
     p.set_joint_angles(START)
     p.set_excitation(excitation(0.0))
     p.equilibrate_muscles()

@@ -127,6 +127,15 @@ def test_ctrl_c_while_starting_exits_130_without_a_traceback(tmp_path):
     assert proc.returncode == 130 and "Traceback" not in err and "interrupted" in err, err
 
 
+@pytest.mark.slow  # a fresh interpreter
+def test_an_invalid_mujoco_gl_is_one_line_naming_the_variable(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "ptl_mj.train", "--config", "ptl", "-K", "1", "-T", "100",
+                           "--out", str(tmp_path / "run")], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "MUJOCO_GL": "nonsense"})
+    assert done.returncode == 2 and "MUJOCO_GL='nonsense'" in one_error_line(done.stderr), done.stderr
+    assert not (tmp_path / "run").exists()
+
+
 # -- figures and render (defects 8, 9)
 
 def test_figures_name_a_truncated_or_bad_metrics_file_and_an_unusable_out(tmp_path, capsys):

@@ -50,8 +50,7 @@ def _actuate(i, dynprm, biasprm, actadr, act, length, velocity, ctrl, act_dot, u
     j = actadr[i]
     a, lce, lmt, v = act[j], act[j + 1], length[i], velocity[i]
     pd, pb = dynprm[i], biasprm[i]
-    ok = (math.isfinite(a) and math.isfinite(lmt) and math.isfinite(v) and math.isfinite(ctrl[i])
-          and 0.0 < lce <= 10.0 * pd[1])
+    ok = valid_state(pd[1], a, lce, lmt) and math.isfinite(v) and math.isfinite(ctrl[i])
     if ok:
         a1, lce1, force = advance(pd, pb, a, lce, ctrl[i], h, lmt, v, 0.0)
         ok = math.isfinite(a1) and math.isfinite(lce1) and math.isfinite(force)
@@ -68,6 +67,22 @@ def _actuate(i, dynprm, biasprm, actadr, act, length, velocity, ctrl, act_dot, u
             userdata[1] = a
             userdata[2] = lce
             userdata[3] = lmt
+
+
+@numba.njit(cache=True)
+def valid_state(lopt, a, lce, lmt) -> bool:
+    """The state a muscle can be advanced from: finite, fiber length in (0, 10·lopt]."""
+    return math.isfinite(a) and math.isfinite(lmt) and 0.0 < lce <= 10.0 * lopt
+
+
+@numba.njit(cache=True)
+def first_invalid(dyntype, dynprm, actadr, act, length):
+    """The first user actuator whose state is not :func:`valid_state`, or -1."""
+    for i in range(dyntype.shape[0]):
+        j = actadr[i]
+        if dyntype[i] == USER and not valid_state(dynprm[i, 1], act[j], act[j + 1], length[i]):
+            return i
+    return -1
 
 
 @numba.njit(cache=True)
@@ -180,13 +195,26 @@ def clear_error(model, data) -> None:
     data.userdata[:ERROR_SLOTS] = 0.0
 
 
+def _state_error(model, data, i, a, lce, lmt) -> MuscleStateError:
+    return MuscleStateError(
+        f"muscle {model.actuator(i).name!r} has an invalid state at t = {data.time:.4f} s: "
+        f"activation {a:g}, fiber length {lce:g} m, musculotendon length {lmt:g} m "
+        f"(non-finite, or fiber length outside (0, 10 x optimal])")
+
+
 def raise_if_invalid(model, data, cause=None) -> None:
     """Raise :class:`MuscleStateError` (and clear the record) if a muscle state went bad."""
     if data.userdata[0] != 0.0:
         i = int(data.userdata[0]) - 1
         a, lce, lmt = data.userdata[1:ERROR_SLOTS]
         data.userdata[:ERROR_SLOTS] = 0.0
-        raise MuscleStateError(
-            f"muscle {model.actuator(i).name!r} has an invalid state at t = {data.time:.4f} s: "
-            f"activation {a:g}, fiber length {lce:g} m, musculotendon length {lmt:g} m "
-            f"(non-finite, or fiber length outside (0, 10 x optimal])") from cause
+        raise _state_error(model, data, i, a, lce, lmt) from cause
+
+
+def check_states(model, data) -> None:
+    """Raise :class:`MuscleStateError` naming the first muscle whose current state is not valid."""
+    i = first_invalid(model.actuator_dyntype, model.actuator_dynprm, model.actuator_actadr, data.act,
+                      data.actuator_length)
+    if i >= 0:
+        j = model.actuator_actadr[i]
+        raise _state_error(model, data, i, data.act[j], data.act[j + 1], data.actuator_length[i])

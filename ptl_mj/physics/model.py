@@ -292,8 +292,10 @@ class Physics(dm_mujoco.Physics):
 
     # -- muscles
     def tendon_forces(self) -> np.ndarray:
-        """(N,) tendon forces F^T in N (>= 0) at the current state (``act`` and tendon lengths)."""
+        """(N,) tendon forces F^T in N (>= 0) at the current state (``act`` and tendon lengths); raises
+        :class:`~ptl_mj.physics.actuation.MuscleStateError` naming a muscle whose state is not valid."""
         m, d = self.model.ptr, self.data.ptr
+        actuation.check_states(m, d)
         out = np.zeros(m.nu)
         actuation.tendon_forces_at(m.actuator_dyntype, m.actuator_dynprm, m.actuator_biasprm,
                                    m.actuator_actadr, d.act, d.actuator_length, out)
@@ -334,7 +336,12 @@ class Physics(dm_mujoco.Physics):
     # -- stepping and state
     def step(self, nstep: int = 1) -> None:
         """Advance ``nstep`` steps; raises :class:`~ptl_mj.physics.actuation.MuscleStateError` naming the
-        muscle whose state turned non-finite or diverged."""
+        muscle whose state turned non-finite or diverged (a NaN written into ``qpos`` or ``qvel`` by hand
+        included: MuJoCo would reset the state and leave only a warning)."""
+        d = self.data.ptr
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            mujoco.mj_forward(self.model.ptr, d)  # the callbacks see the muscles' lengths and record the first bad one
+            actuation.raise_if_invalid(self.model.ptr, d)
         try:
             super().step(nstep)
         except PhysicsError as err:  # e.g. NaN accelerations: name the muscle if one caused it

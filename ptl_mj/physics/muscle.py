@@ -17,12 +17,16 @@ Each curve is one compiled function, written once: :func:`activation_time_consta
 :func:`dlce_norm`. :func:`rates` composes them into the state derivatives; computed muscle
 control (:mod:`ptl_mj.control.cmc`) composes them into the force it inverts.
 
-Integration (ours, not OpenSim's): one call to :func:`advance` moves a muscle over one time
-step with classical RK4, split into as many equal substeps as the fiber ODE's stiffness at
-the start of the step needs (``|∂l̇ce/∂lce|·h <= 0.5``). That keeps 1 ms steps stable and
-accurate where plain RK4 would blow up (inactive muscles stretched fast have eigenvalues of
--10⁴ 1/s and below). The same function is used by :func:`simulate` and inside MuJoCo
-(:mod:`ptl_mj.physics.actuation`), so the OpenSim checks in ``tests/`` cover both.
+Integration (ours, not OpenSim's; docs/model.md, "Integration scheme"): one call to
+:func:`advance` moves a muscle over one time step. Where the fiber is mild, classical RK4 in as
+many equal substeps as the fiber ODE's stiffness at the step's start needs (``|∂l̇ce/∂lce|·h <= 0.5``,
+at most :data:`_MAX_EXPLICIT`), accepted only if the stiffness at every substep's ends stays
+inside RK4's stability region (``<= 1`` per substep) and the fiber ends valid. Otherwise the step
+is taken again implicitly: the activation by RK4 (its ODE does not involve the fiber) and the
+fiber by backward Euler in :data:`_IMPLICIT_SUBSTEPS` substeps, each a bracketed root of one
+equation, stable at any stiffness (inactive muscles stretched fast reach eigenvalues of -10⁶ 1/s).
+The same function is used by :func:`simulate` and inside MuJoCo (:mod:`ptl_mj.physics.actuation`),
+so the OpenSim checks in ``tests/`` cover both.
 
 Parameters live in the MJCF: ``actuator_dynprm`` holds :data:`DYNPRM_FIELDS`, ``actuator_biasprm``
 holds :data:`BIASPRM_FIELDS`, in that order.
@@ -57,8 +61,11 @@ BIASPRM_FIELDS = (
     "fv_linear_threshold",
     "max_pennation_angle",
 )
-_STIFF_STEP = 0.5  # largest |∂l̇ce/∂lce|·h allowed per RK4 substep
-_MAX_SUBSTEPS = 4096
+_STIFF_STEP = 0.5  # largest |∂l̇ce/∂lce|·h allowed per RK4 substep, from the step's start
+_RK4_STABLE = 1.0  # largest stiffness·substep at a substep's ends: inside RK4's stability region (2.785 on the real axis) with room, so also accurate
+_RK4_AGREE = 1e-4  # largest |RK4 − midpoint rule| per substep, in optimal fiber lengths
+_MAX_EXPLICIT = 16  # more RK4 substeps than this: the implicit step (cheaper, and stable)
+_IMPLICIT_SUBSTEPS = 4  # backward Euler substeps per step where the fiber is stiff
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,6 +170,7 @@ def params_from_model(model) -> list[MuscleParams]:
 # The curves of eq. 1-5, one function each; :func:`rates` composes them, and so does
 # :mod:`ptl_mj.control.cmc` (which inverts the model). Scalars in, scalars out.
 _E3 = math.exp(3.0)
+_TINY = 1e-100
 
 
 @numba.njit(cache=True)
@@ -171,6 +179,13 @@ def activation_time_constant(rising, a, tact, tdeact):
     if rising:
         return tact * (0.5 + 1.5 * a)
     return tdeact / (0.5 + 1.5 * a)
+
+
+@numba.njit(cache=True)
+def activation_rate(uc, a, tact, tdeact, amin):
+    """Eq. 1's ȧ = (u − ā)/τ at excitation ``uc`` (in [0, 1]) and state ``a`` (ā = clamp(a, a_min, 1))."""
+    ac = min(max(a, amin), 1.0)
+    return (uc - ac) / activation_time_constant(uc > ac, ac, tact, tdeact)
 
 
 @numba.njit(cache=True)
@@ -218,7 +233,7 @@ def passive_force_length(ln, kpas, e0m):
 @numba.njit(cache=True)
 def dlce_norm(a, fal, fm, af, flen, threshold):
     """Thelen 2003 eq. 6-7 inverted for the normalised fiber velocity (OpenSim's calcdlceN)."""
-    afl = a * fal
+    afl = max(a * fal, _TINY)  # > 0: f_l underflows to 0 only far outside any valid fiber length
     asym = afl * flen
     c = 0.25 + 0.75 * a
     if 0.0 < fm < asym * threshold:
@@ -268,7 +283,7 @@ def rates(pd, pb, a, lce, lmt, u):
     # eq. 1, activation
     uc = min(max(u, 0.0), 1.0)
     ac = min(max(a, amin), 1.0)
-    adot = (uc - ac) / activation_time_constant(uc > ac, ac, tact, tdeact)
+    adot = activation_rate(uc, a, tact, tdeact, amin)
     # eq. 2, constant-width pennation; the tendon's force-strain
     lc, cosphi, lmin = pennation(lopt, alpha0, phimax, lce)
     fse = tendon_force_length((lmt - lc * cosphi) / lts - 1.0, e0t)
@@ -283,13 +298,12 @@ def rates(pd, pb, a, lce, lmt, u):
 
 
 @numba.njit(cache=True)
-def advance(pd, pb, a, lce, u, h, l0, l1, l2):
-    """One step of length h with lMT(s) = l0 + l1·s + l2·s²: returns (a, lce, F^T at the start)."""
-    adot, vdot, force = rates(pd, pb, a, lce, l0, u)
-    eps = 1e-7 * pd[1]
-    _, vdot_eps, _ = rates(pd, pb, a, lce + eps, l0, u)
-    stiffness = abs(vdot_eps - vdot) / eps
-    n = 1 + int(min(stiffness * h / _STIFF_STEP, _MAX_SUBSTEPS - 1))
+def _rk4(pd, pb, a, lce, u, h, l0, l1, l2, n, adot, vdot):
+    """n classical RK4 substeps of h/n from (a, lce), whose rates (adot, vdot) are given. Returns
+    (a, lce, ok): ok is False unless the fiber's stiffness·(h/n) at every substep's start and at the
+    end lies inside RK4's stability region (:data:`_RK4_STABLE`) and the end is a valid fiber
+    (finite, between the shortest fiber and 10·lopt): a step that ran into a stiff region shows it
+    at the next substep boundary."""
     dt = h / n
     for k in range(n):
         s = k * dt
@@ -300,12 +314,121 @@ def advance(pd, pb, a, lce, u, h, l0, l1, l2):
         le = l0 + se * (l1 + se * l2)
         if k > 0:
             adot, vdot, _ = rates(pd, pb, a, lce, la, u)
+            if not _stable(pd, pb, a, lce, la, u, vdot, dt):
+                return a, lce, False
         a2, v2, _ = rates(pd, pb, a + 0.5 * dt * adot, lce + 0.5 * dt * vdot, lm, u)
         a3, v3, _ = rates(pd, pb, a + 0.5 * dt * a2, lce + 0.5 * dt * v2, lm, u)
         a4, v4, _ = rates(pd, pb, a + dt * a3, lce + dt * v3, le, u)
         a = a + dt / 6.0 * (adot + 2.0 * a2 + 2.0 * a3 + a4)
         lce = lce + dt / 6.0 * (vdot + 2.0 * v2 + 2.0 * v3 + v4)
-    return a, lce, force
+    # the end: a valid fiber, still inside RK4's stability region (a step that crossed into a stiff
+    # region shows it here, or in a fiber length gone out of range)
+    lmin = pennation(pd[1], pd[3], pb[7], lce)[2]
+    if not (math.isfinite(a) and lmin < lce <= 10.0 * pd[1]):
+        return a, lce, False
+    le = l0 + h * (l1 + h * l2)
+    return a, lce, _stable(pd, pb, a, lce, le, u, rates(pd, pb, a, lce, le, u)[1], dt)
+
+
+@numba.njit(cache=True)
+def _stable(pd, pb, a, lce, lmt, u, vdot, dt):
+    """Whether the fiber's stiffness |∂l̇ce/∂lce| at (a, lce, lMT), whose l̇ce is ``vdot``, times ``dt`` lies
+    inside RK4's stability region (:data:`_RK4_STABLE`)."""
+    eps = 1e-7 * pd[1]
+    return abs(rates(pd, pb, a, lce + eps, lmt, u)[1] - vdot) / eps * dt <= _RK4_STABLE
+
+
+@numba.njit(cache=True)
+def _fiber_residual(pd, pb, a, x, lmt, u, lce0, dt):
+    """Backward Euler's residual for the fiber: x − lce0 − dt·l̇ce(a, x, lMT)."""
+    return x - lce0 - dt * rates(pd, pb, a, x, lmt, u)[1]
+
+
+@numba.njit(cache=True)
+def _solve_fiber(pd, pb, a, lce0, lmt, u, dt):
+    """The fiber length x with x = lce0 + dt·l̇ce(a, x, lMT) (backward Euler), by regula falsi
+    (Illinois) inside a bracket: first [lce0, explicit Euler's guess], widened by doubling, and
+    at last the whole valid range (the shortest fiber, 10·lopt), where the residual changes sign
+    (at the shortest fiber l̇ce >= 0, at 10·lopt the passive force makes it negative)."""
+    lopt = pd[1]
+    lmin = pennation(lopt, pd[3], pb[7], lce0)[2]
+    top = 10.0 * lopt
+    lo, glo = lce0, _fiber_residual(pd, pb, a, lce0, lmt, u, lce0, dt)
+    if glo == 0.0:
+        return lce0
+    step = -glo  # = dt·l̇ce(lce0): explicit Euler's move
+    hi, ghi = lo, glo
+    for _ in range(60):
+        hi = min(max(lce0 + step, lmin), top)
+        ghi = _fiber_residual(pd, pb, a, hi, lmt, u, lce0, dt)
+        if (ghi > 0.0) != (glo > 0.0) or hi == lmin or hi == top:
+            break
+        step *= 2.0
+    if (ghi > 0.0) == (glo > 0.0):  # no sign change on the way: the whole valid range
+        lo, glo = lmin, _fiber_residual(pd, pb, a, lmin, lmt, u, lce0, dt)
+        hi, ghi = top, _fiber_residual(pd, pb, a, top, lmt, u, lce0, dt)
+        if (ghi > 0.0) == (glo > 0.0):
+            return math.nan
+    side = 0
+    for _ in range(200):
+        x = (lo * ghi - hi * glo) / (ghi - glo)
+        if not lo < x < hi and not hi < x < lo:
+            x = 0.5 * (lo + hi)
+        gx = _fiber_residual(pd, pb, a, x, lmt, u, lce0, dt)
+        if gx == 0.0 or abs(hi - lo) <= 1e-13 * lopt:
+            return x
+        if (gx > 0.0) == (ghi > 0.0):
+            hi, ghi = x, gx
+            if side == 1:
+                glo *= 0.5
+            side = 1
+        else:
+            lo, glo = x, gx
+            if side == -1:
+                ghi *= 0.5
+            side = -1
+    return 0.5 * (lo + hi)
+
+
+@numba.njit(cache=True)
+def _implicit(pd, pb, a, lce, u, h, l0, l1, l2, n):
+    """n substeps of h/n, L-stable: the activation by RK4 (its ODE does not involve the fiber),
+    then the fiber by backward Euler at the substep's end (:func:`_solve_fiber`)."""
+    dt = h / n
+    tact, tdeact, amin = pd[5], pd[6], pd[7]
+    uc = min(max(u, 0.0), 1.0)
+    for k in range(n):
+        k1 = activation_rate(uc, a, tact, tdeact, amin)
+        k2 = activation_rate(uc, a + 0.5 * dt * k1, tact, tdeact, amin)
+        k3 = activation_rate(uc, a + 0.5 * dt * k2, tact, tdeact, amin)
+        k4 = activation_rate(uc, a + dt * k3, tact, tdeact, amin)
+        a = a + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        se = (k + 1) * dt
+        lce = _solve_fiber(pd, pb, a, lce, l0 + se * (l1 + se * l2), u, dt)
+    return a, lce
+
+
+@numba.njit(cache=True)
+def advance(pd, pb, a, lce, u, h, l0, l1, l2):
+    """One step of length h with lMT(s) = l0 + l1·s + l2·s²: returns (a, lce, F^T at the start).
+
+    Explicit where the fiber is mild, implicit where it is stiff (docs/model.md, "Integration"):
+    RK4 in n = 1 + ⌊|∂l̇ce/∂lce|·h/0.5⌋ substeps while n <= :data:`_MAX_EXPLICIT` and every
+    substep's own stiffness stays inside RK4's stability region; otherwise the step is taken
+    again by :func:`_implicit` (backward Euler on the fiber, :data:`_IMPLICIT_SUBSTEPS` substeps),
+    which is stable at any stiffness."""
+    adot, vdot, force = rates(pd, pb, a, lce, l0, u)
+    eps = 1e-7 * pd[1]
+    _, vdot_eps, _ = rates(pd, pb, a, lce + eps, l0, u)
+    stiffness = abs(vdot_eps - vdot) / eps
+    if stiffness * h <= _STIFF_STEP * _MAX_EXPLICIT:
+        n = 1 + int(stiffness * h / _STIFF_STEP)
+        if n <= _MAX_EXPLICIT:
+            a1, lce1, ok = _rk4(pd, pb, a, lce, u, h, l0, l1, l2, n, adot, vdot)
+            if ok:
+                return a1, lce1, force
+    a1, lce1 = _implicit(pd, pb, a, lce, u, h, l0, l1, l2, _IMPLICIT_SUBSTEPS)
+    return a1, lce1, force
 
 
 @numba.njit(cache=True)

@@ -24,9 +24,23 @@ class GLUnavailable(RuntimeError):
     """No usable OpenGL for off-screen rendering; the message says what to install."""
 
 
+# What both MuJoCo's and dm_control's renderers accept (either refuses any other value at import).
+BACKENDS = ("osmesa", "egl", "glfw", "off", "disable", "disabled", "false", "0")
+
+
+class InvalidBackend(ValueError):
+    """``MUJOCO_GL`` names no backend: MuJoCo itself would refuse to import."""
+
+
 def choose_backend() -> str:
     """``MUJOCO_GL=osmesa`` when it is unset and there is no ``DISPLAY``; ``PYOPENGL_PLATFORM``
-    to match for OSMesa and EGL. Returns ``MUJOCO_GL`` ("" when MuJoCo will choose)."""
+    to match for OSMesa and EGL. Returns ``MUJOCO_GL`` ("" when MuJoCo will choose). Raises
+    :class:`InvalidBackend` for a value that is none of :data:`BACKENDS` (nor empty)."""
+    value = os.environ.get("MUJOCO_GL")
+    if value is not None and value.lower().strip() not in BACKENDS + ("",):
+        raise InvalidBackend(f"MUJOCO_GL={value!r} is not a rendering backend (one of {', '.join(BACKENDS)}); "
+                             "MuJoCo refuses to import with it. Unset it (training and the other commands "
+                             "need no display) or choose one")
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         os.environ["MUJOCO_GL"] = "osmesa"
     if os.environ.get("MUJOCO_GL") in ("osmesa", "egl"):
