@@ -1,10 +1,22 @@
-"""``python -m ptl_mj.study``: the study's table and figures (:mod:`ptl_mj.study.report`)."""
+"""``python -m ptl_mj.study``: the study's table and figures (:mod:`ptl_mj.study.report`);
+``python -m ptl_mj.study docs [--check]``: the docs' results tables (:mod:`ptl_mj.study.docs`);
+``python -m ptl_mj.study ceiling``: a task's excitation ceiling (:mod:`ptl_mj.study.ceiling`);
+``python -m ptl_mj.study cmc --out FILE``: CMC's figures as JSON (:mod:`ptl_mj.study.records`)."""
 
 import sys
 
-from ptl_mj.commands import entry_main
+from ptl_mj.commands import command, entry_main
 
-main = entry_main("ptl_mj.study.report", standalone=__name__ == "__main__")
+SUBCOMMANDS = {"docs": "ptl_mj.study.docs", "ceiling": "ptl_mj.study.ceiling", "cmc": "ptl_mj.study.records"}
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in SUBCOMMANDS:
+        sub = entry_main(SUBCOMMANDS[argv[0]], standalone=__name__ == "__main__")
+        return command()(sub)(argv[1:])
+    return entry_main("ptl_mj.study.report", standalone=__name__ == "__main__")(argv)
+
 
 if __name__ == "__main__":
     sys.exit(main())
