@@ -11,6 +11,7 @@ comparison is in. :func:`describe` is its one-line form for reports and figures.
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib.metadata
 import platform
 import subprocess
@@ -22,6 +23,7 @@ NOT_RECORDED = {"recorded": False, "note": "the versions and CPU that produced t
 _SIMD_LEVELS = ("AVX512_SKX", "AVX512F", "AVX2", "AVX", "SSE42")  # numpy's names, best first
 _ROOT = Path(__file__).resolve().parents[1]
 RESULTS = "results"  # the committed outputs, left out of "dirty"
+LOCK = "requirements/lock.txt"  # the exact versions `make` installs (docs/reproducibility.md)
 
 
 def _version(name: str) -> str | None:
@@ -34,7 +36,9 @@ def _version(name: str) -> str | None:
 def git_state(root: Path = _ROOT) -> dict:
     """The commit of the checkout ``root`` (the package's own, by default), and whether it has uncommitted changes
     outside ``results/`` (the committed outputs, which the documented commands regenerate in
-    place: a run writing there does not make the code that produced it differ from the commit)."""
+    place: a run writing there does not make the code that produced it differ from the commit).
+    An untracked file that git does not ignore counts as a change: a new module or config the run
+    may have used is not in the commit."""
     def git(*args):
         return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True,
                               timeout=10, check=True).stdout.strip()
@@ -42,7 +46,7 @@ def git_state(root: Path = _ROOT) -> dict:
         if Path(git("rev-parse", "--show-toplevel")).resolve() != Path(root).resolve():
             raise ValueError
         commit = git("rev-parse", "HEAD")
-        dirty = bool(git("status", "--porcelain", "--untracked-files=no", "--", ".", f":(exclude){RESULTS}"))
+        dirty = bool(git("status", "--porcelain", "--untracked-files=normal", "--", ".", f":(exclude){RESULTS}"))
     except (OSError, ValueError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}
     return {"commit": commit, "dirty": dirty}
@@ -73,13 +77,26 @@ def _simd() -> dict:
     return {"simd": level, "llvm_cpu": host}
 
 
+def lock_state(root: Path = _ROOT) -> dict:
+    """The lock file of the checkout ``root``: its path and sha256 (None where there is no lock,
+    e.g. an installed wheel). Equal hashes mean the same locked versions were meant to be installed."""
+    path = Path(root) / LOCK
+    try:
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        digest = None
+    return {"path": LOCK, "sha256": digest}
+
+
 @functools.cache
 def record() -> dict:
-    """This process's provenance: package version and commit, Python and dependency versions, CPU."""
+    """This process's provenance: package version and commit, Python and dependency versions, the
+    lock's sha256, CPU."""
     return {
         "recorded": True,
         "versions": {"python": platform.python_version(), **{name: _version(name) for name in PACKAGES}},
         "git": git_state(),
+        "lock": lock_state(),
         "cpu": {"model": _cpu_model(), "machine": platform.machine(), **_simd()},
         "platform": platform.platform(),
     }
@@ -92,14 +109,16 @@ def same_build(a: dict, b: dict) -> bool:
 
 
 def describe(rec: dict | None) -> str:
-    """One line: ``ptl-mj 0.1.0 @ 1a2b3c4 (dirty), mujoco 4.1.0, ..., AMD EPYC (AVX2)``."""
+    """One line: ``ptl-mj 0.1.0 @ 1a2b3c4 (dirty), mujoco 4.1.0, ...; lock 9f8e7d6c5b; AMD EPYC (AVX2)``."""
     if not rec or not rec.get("recorded"):
         return (rec or NOT_RECORDED)["note"] if rec else NOT_RECORDED["note"]
     v, git, cpu = rec["versions"], rec.get("git", {}), rec["cpu"]
     commit = git.get("commit")
     where = f" @ {commit[:10]}{' (dirty)' if git.get('dirty') else ''}" if commit else ""
     deps = ", ".join(f"{k} {v[k]}" for k in PACKAGES[1:] if v.get(k))
-    return f"ptl-mj {v.get('ptl-mj')}{where}; Python {v['python']}, {deps}; {cpu['model']} ({cpu['simd']})"
+    lock = (rec.get("lock") or {}).get("sha256")
+    locked = f"; lock {lock[:10]}" if lock else ""
+    return f"ptl-mj {v.get('ptl-mj')}{where}; Python {v['python']}, {deps}{locked}; {cpu['model']} ({cpu['simd']})"
 
 
 def builds(named_records) -> str:
