@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 from ptl_mj.physics import load_physics
+import validation_record
 
 pytestmark = pytest.mark.slow  # see tests/conftest.py
 
@@ -40,6 +41,7 @@ ARM_BAR = 1.5e-3  # m
 ANGLE_BAR = 0.5  # deg
 FORCE_BAR = 0.01  # of F0
 DURATION = 1.0  # s per pattern
+FIGURES: dict = {}  # the maxima, for validation_record (PTL_MJ_VALIDATION_OUT)
 
 # Shoulder angles (rad) where OpenSim 4.6's wrapping of the unmodified .osim switches, with its
 # length jump (scanned in steps of 2e-4 rad at two elbow angles; none depends on the elbow):
@@ -80,6 +82,14 @@ def _reference():
 def report():
     rows: list[str] = []
     yield rows
+    if "geometry" in FIGURES and "dynamics" in FIGURES:
+        alike = [v for grid in FIGURES["geometry"].values() for v in grid["alike"].values()]
+        FIGURES["summary"] = {"geometry_max_dL_mm": max(v["max_dL_mm"] for v in alike),
+                              "geometry_max_dr_mm": max(v["max_dr_mm"] for v in alike),
+                              "max_dq_deg": max(v["max_dq_deg"] for v in FIGURES["dynamics"].values()),
+                              "max_dF_percent_F0": max(v["max_dF_percent_F0"] for v in FIGURES["dynamics"].values())}
+    validation_record.write("opensim_arm26", FIGURES, {"length_mm": LENGTH_BAR * 1e3, "moment_arm_mm": ARM_BAR * 1e3,
+                                                       "angle_deg": ANGLE_BAR, "force_percent_F0": 100 * FORCE_BAR})
     if rows:
         print("\n\nArm26 against OpenSim 4.6:\n  " + "\n  ".join(rows))
 
@@ -122,6 +132,10 @@ def _geometry(physics, report, n1, n2):
                 worst = substituted[sub[0]] if sub else exact[n]
                 worst[:] = max(worst[0], dl[i]), max(worst[1], dr[i]), worst[2] + 1
     report.append(f"geometry, {n1} x {n2} grid, {checked} muscle-postures away from OpenSim's switches:")
+    grid = FIGURES.setdefault("geometry", {}).setdefault(f"{n1}x{n2}", {})
+    for part, worst in (("alike", exact), ("substituted", substituted)):
+        grid[part] = {what: {"max_dL_mm": l * 1e3, "max_dr_mm": r * 1e3, "postures": count}
+                      for what, (l, r, count) in worst.items() if count}
     for n, (l, r, count) in exact.items():
         if count:
             report.append(f"  {n:<9} max |dL| {l * 1e3:.4f} mm, max |dr| {r * 1e3:.4f} mm ({count} postures, wrapping alike)")
@@ -220,6 +234,7 @@ def test_forward_dynamics_match_opensim(physics_without_substitutes, report, pat
     f0 = p.model.ptr.actuator_dynprm[p.model_ids.muscles, 0]
     d_angle = np.degrees(np.abs(angles - ref["angles"]).max())
     d_force = (np.abs(force - ref["tendon_force"]) / f0).max()
+    FIGURES.setdefault("dynamics", {})[pattern] = {"max_dq_deg": d_angle, "max_dF_percent_F0": 100 * d_force}
     report.append(f"dynamics, {pattern:<24} max |dq| {d_angle:.4f} deg, max |dF| {100 * d_force:.3f} % F0, "
                   f"elbow {np.degrees(angles[:, 1].min()):.0f}-{np.degrees(angles[:, 1].max()):.0f} deg")
     assert d_angle <= ANGLE_BAR

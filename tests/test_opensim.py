@@ -26,6 +26,7 @@ from scipy.interpolate import CubicSpline
 
 from ptl_mj.physics.arm import MUSCLES, load_physics
 from ptl_mj.physics.muscle import MuscleParams, equilibrium, params_from_model, simulate
+import validation_record
 
 pytestmark = pytest.mark.slow  # see tests/conftest.py
 
@@ -69,6 +70,8 @@ def report():
     """Max errors per test, printed (visible with ``-s``) when the module is done."""
     rows: dict[str, float] = {}
     yield rows
+    validation_record.write("opensim_muscle", {"max_tendon_force_error_percent_F0": rows},
+                            {"dynamic_percent_F0": 100 * DYNAMIC_TOL})
     if rows:
         width = max(map(len, rows))
         print("\n\nOpenSim comparison, max |tendon force error| in % F0:")

@@ -53,8 +53,9 @@ from ptl_mj import files, rundir
 ROOT = Path(__file__).resolve().parents[2]
 SPEC = "results/tables.toml"
 PAGES = ("README.md", "docs/*.md")
-MARKER = re.compile(r"<!-- generated: (?P<name>[^>]*?) -->(?P<body>.*?)<!-- end generated -->", re.S)
-OPEN = re.compile(r"<!-- generated: ")
+# a marker quoted in code (`<!-- generated: NAME -->`) is text, not a marker
+MARKER = re.compile(r"(?<!`)<!-- generated: (?P<name>[^>]*?) -->(?P<body>.*?)(?<!`)<!-- end generated -->", re.S)
+OPEN = re.compile(r"(?<!`)<!-- generated: ")
 SEED, RESAMPLES, LEVEL = 0, 9999, 0.95
 LAST_EPISODES = 10  # the baselines' "last training episodes" (python -m ptl_mj.baselines.summary)
 MEASURES = {  # alias -> (record key, digits)
@@ -63,8 +64,10 @@ MEASURES = {  # alias -> (record key, digits)
     "d1_final": ("d1_final_hand_error_cm", 3), "train": ("train_last_mean_hand_error_cm", 3),
     "samples": ("samples", 0), "wall": ("train_wall_s", 1), "excitation": ("mean_excitation", 3),
 }
-STATS = ("ci", "median", "min", "max", "range", "each", "n", "failed", "mean")
+MEASURE_NAMES = {"mean": "mean hand error (cm)", "final": "final-posture error (cm)"}
+STATS = ("ci", "median", "min", "max", "range", "each", "n", "failed", "mean", "seed<S>")
 SET_KINDS = ("runs", "evaluations", "json")
+SET_KEYS = {"kind", "dirs", "file", "seeds", "iteration"}
 TABLE_KEYS = {"kind", "set", "label", "columns", "rows", "bold", "measures", "note"}
 COLUMN_KEYS = {"measure", "stat", "header", "digits", "divide", "set"}
 ROW_KEYS = {"label", "cell", "set", "text", "a", "b"}
@@ -141,11 +144,26 @@ def _runs(dirs) -> dict[str, list[Path]]:
     return {k: sorted(v, key=_seed) for k, v in out.items()}
 
 
-def _last_row(run: Path) -> dict:
-    rows = rundir.read_metrics(run)
+def _row_at(run: Path, iteration: int | None = None) -> dict:
+    """The run's last row of ``metrics.csv``, or the row of ``iteration`` (only that row is parsed)."""
+    path = run / rundir.METRICS
+    lines = files.read_text(path).splitlines()
+    header = lines[0].split(",") if lines else []
+    if "iteration" not in header:
+        raise files.InputError(f"{path}: no header with an iteration column")
+    rows = [line for line in lines[1:] if line.strip()]
+    if iteration is not None:
+        column = header.index("iteration")
+        rows = [line for line in rows if line.split(",")[column].strip() == str(iteration)]
     if not rows:
-        raise files.InputError(f"{run / rundir.METRICS}: no iteration recorded")
-    return rows[-1]
+        raise files.InputError(f"{path}: no iteration {iteration or ''} recorded")
+    values = rows[-1].split(",")
+    try:
+        if len(values) != len(header):
+            raise ValueError
+        return dict(zip(header, map(float, values)))
+    except ValueError:
+        raise files.InputError(f"{path}: its row {rows[-1]!r} is not {len(header)} numbers") from None
 
 
 def _evaluation(run: Path) -> dict | None:
@@ -154,6 +172,8 @@ def _evaluation(run: Path) -> dict | None:
     rec = dict(files.read_json(run / "evaluation.json"))
     if (run / "evaluation_d1.json").is_file():
         rec |= {f"d1_{k}": v for k, v in files.read_json(run / "evaluation_d1.json").items()}
+    elif rec.get("d") == 1:  # evaluated on the precise trajectory already
+        rec |= {f"d1_{k}": v for k, v in rec.items()}
     rows = rundir.read_metrics(run)[-LAST_EPISODES:]
     if rows:
         rec["train_last_mean_hand_error_cm"] = float(np.mean([r["mean_hand_error_cm"] for r in rows]))
@@ -166,11 +186,13 @@ class Sources:
     def __init__(self, spec: dict):
         self.sets = spec.get("sets", {})
         self._cells: dict[tuple[str, str], Cell] = {}
+        self.used: dict[str, None] = {}  # the sets read since the last reset, in order
 
     def _set(self, name: str) -> dict:
         if name not in self.sets:
             raise files.InputError(f"{SPEC}: no set {name!r} (sets: {', '.join(self.sets)})")
         entry = self.sets[name]
+        _check_keys(f"sets.{name}", entry, SET_KEYS)
         if entry.get("kind") not in SET_KINDS:
             raise files.InputError(f"{SPEC}: sets.{name}.kind must be one of {', '.join(SET_KINDS)}")
         return entry
@@ -180,6 +202,7 @@ class Sources:
         return _runs(self._set(name).get("dirs", ()))
 
     def cell(self, set_name: str, cell: str) -> Cell:
+        self.used[set_name] = None
         key = (set_name, cell)
         if key not in self._cells:
             entry, runs = self._set(set_name), self._index(set_name).get(cell)
@@ -189,12 +212,19 @@ class Sources:
             seeds = entry.get("seeds")
             if seeds is not None:
                 runs = [r for r in runs if _seed(r) in seeds]
-            read = _last_row if entry["kind"] == "runs" else _evaluation
-            self._cells[key] = Cell(cell, tuple(runs), tuple(read(r) for r in runs))
+            if entry["kind"] == "runs":
+                records = tuple(_row_at(r, entry.get("iteration")) for r in runs)
+            else:
+                records = tuple(_evaluation(r) for r in runs)
+            self._cells[key] = Cell(cell, tuple(runs), records)
         return self._cells[key]
 
-    @functools.cache
     def record(self, set_name: str) -> dict:
+        self.used[set_name] = None
+        return self._record(set_name)
+
+    @functools.cache
+    def _record(self, set_name: str) -> dict:
         entry = self._set(set_name)
         if entry["kind"] != "json":
             raise files.InputError(f"{SPEC}: set {set_name!r} is not a JSON record")
@@ -207,8 +237,11 @@ class Sources:
         entry = self._set(set_name)
         if entry["kind"] == "json":
             return f"`{entry['file']}`"
-        what = "metrics.csv`, the last row" if entry["kind"] == "runs" else "evaluation.json`"
-        return ", ".join(f"`{d}/<cell>-seed<s>/{what}" for d in entry["dirs"])
+        row = f"the row of iteration {entry['iteration']}" if entry.get("iteration") else "the last row"
+        what = f"metrics.csv`, {row}" if entry["kind"] == "runs" else "evaluation.json`"
+        if len(entry["dirs"]) == 1:
+            return f"`{entry['dirs'][0]}/<cell>-seed<s>/{what}"
+        return f"`<cell>-seed<s>/{what}, in the dirs of set `{set_name}` (`{SPEC}`)"
 
 
 # --------------------------------------------------------------------------- values
@@ -231,6 +264,12 @@ def render_stat(cell: Cell, measure: str, stat: str = "ci", digits: int | None =
         return str(len(done))
     if stat == "failed":
         return str(failed)
+    if re.fullmatch(r"seed\d+", stat):  # one seed's value
+        seeds = [_seed(r) for r in cell.runs]
+        if int(stat[4:]) not in seeds:
+            raise files.InputError(f"{SPEC}: cell {cell.name!r} has no {stat}")
+        v = raw[seeds.index(int(stat[4:]))]
+        return "failed" if v is None else _fmt(v / divide, digits)
     if stat == "each":
         return ", ".join("failed" if v is None else _fmt(v / divide, digits) for v in raw)
     if not done:
@@ -323,10 +362,8 @@ def _cells_table(sources: Sources, name: str, spec: dict) -> list[str]:
                 k = min(found)[1]
                 body[k][1][j] = f"**{body[k][1][j]}**"
     lines += [_row([label, *cells]) for label, cells, _ in body]
-    sets = dict.fromkeys(r.get("set", c.get("set", spec.get("set"))) for r in spec.get("rows", []) if "cell" in r
-                         for c in columns)
     note = spec.get("note", "median [bootstrap 95 % interval of the median] over seeds")
-    lines += ["", f"*{note}; from {'; '.join(sources.describe(s) for s in sets)}.*"]
+    lines += ["", f"*{note}; from {'; '.join(sources.describe(s) for s in sources.used)}.*"]
     return lines
 
 
@@ -334,8 +371,7 @@ def _differences_table(sources: Sources, name: str, spec: dict) -> list[str]:
     measures = spec.get("measures", ["mean", "final"])
     header = [spec.get("label", "comparison (A against B)")]
     for m in measures:
-        what = _measure(m)[0].replace("_", " ")
-        header += [f"A − B, {what}", "verdict"]
+        header += [f"A − B: {MEASURE_NAMES.get(m, m)}", "verdict"]
     lines = [_row(header), _row(["---"] * len(header))]
     for i, row in enumerate(spec.get("rows", [])):
         _check_keys(f"tables.{name}.rows[{i}]", row, ROW_KEYS)
@@ -353,10 +389,9 @@ def _differences_table(sources: Sources, name: str, spec: dict) -> list[str]:
             ci = f" [{lo:+.{digits}f}, {hi:+.{digits}f}]" if np.isfinite(lo) else ""
             cells += [f"{d:+.{digits}f}{ci}", verdict(lo, hi)]
         lines.append(_row([row.get("label", f"`{ca}` against `{cb}`"), *cells]))
-    sets = dict.fromkeys(row[k].split("/")[0] for row in spec.get("rows", []) for k in ("a", "b"))
     lines += ["", "*A − B: the difference of the medians over seeds [bootstrap 95 % interval, the seeds of A "
               "and B resampled independently]; \"helps\": the interval below 0 (A's error lower), \"hurts\": above "
-              f"0; from {'; '.join(sources.describe(s) for s in sets)}.*"]
+              f"0; from {'; '.join(sources.describe(s) for s in sources.used)}.*"]
     return lines
 
 
@@ -368,6 +403,7 @@ def table(sources: Sources, spec: dict, name: str) -> str:
     entry = tables[name]
     _check_keys(f"tables.{name}", entry, TABLE_KEYS)
     kind = entry.get("kind", "cells")
+    sources.used = {}
     if kind == "cells":
         lines = _cells_table(sources, name, entry)
     elif kind == "differences":
@@ -390,7 +426,8 @@ def regenerate(text: str, where: str, sources: Sources, spec: dict) -> str:
     return MARKER.sub(one, text)
 
 
-def pages(root: Path = ROOT) -> list[Path]:
+def pages(root: Path | None = None) -> list[Path]:
+    root = root or ROOT
     return sorted({p for pattern in PAGES for p in root.glob(pattern)})
 
 
@@ -402,8 +439,9 @@ def load_spec(path: Path) -> dict:
     return spec
 
 
-def generated(root: Path = ROOT) -> dict[Path, tuple[str, str]]:
+def generated(root: Path | None = None) -> dict[Path, tuple[str, str]]:
     """Every page with markers: (its text now, its text regenerated)."""
+    root = root or ROOT
     spec = load_spec(root / SPEC)
     sources = Sources(spec)
     out = {}
