@@ -4,7 +4,10 @@ Muscles are the user (Thelen) actuators (:mod:`.actuation`), in actuator order; 
 spatial tendon. Joint coordinates are the model's hinge and slide joints in joint order, except
 that joints tied by a joint equality ``q_a = q_b`` (``polycoef="0 1 0 0 0"``) form one coordinate
 whose angle is their sum, split equally among them (the paper arm's elbow: two hinges on the
-bisector, eq. 9). Per-muscle arrays follow the muscle order, per-joint arrays the coordinate order.
+bisector, eq. 9), and that a joint held by any other joint equality (``joint1`` =
+polynomial of ``joint2``: a converted OpenSim knee's translations, a moving path point) is no
+coordinate but follows its ``joint2`` (:attr:`ModelIds.dependents`). Per-muscle arrays follow the
+muscle order, per-joint arrays the coordinate order.
 
 Checks on loading, each naming the element: every tendon is the path of a muscle, every muscle
 spans a joint, joints are hinges or slides.
@@ -109,8 +112,20 @@ def callbacks_suspended():
                 actuation.install()
 
 
+def _held_joints(m) -> dict[int, tuple[int, np.ndarray]]:
+    """Joints held by a joint equality other than the tie: joint1 -> (joint2, polycoef a0..a4)."""
+    out = {}
+    for e in range(m.neq):
+        if int(m.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT) and m.eq_active0[e] and m.eq_obj2id[e] >= 0 \
+                and not np.array_equal(m.eq_data[e, :5], _TIE):
+            out[int(m.eq_obj1id[e])] = (int(m.eq_obj2id[e]), m.eq_data[e, :5].copy())
+    return out
+
+
 def _coordinates(m) -> list[tuple[int, ...]]:
-    """Joint ids of each coordinate, in joint order; joints tied by q_a = q_b equalities grouped."""
+    """Joint ids of each coordinate, in joint order; joints tied by q_a = q_b equalities grouped,
+    joints held by other joint equalities left out."""
+    held = _held_joints(m)
     for j in range(m.njnt):
         if int(m.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
             raise ValueError(f"joint {m.joint(j).name!r}: only hinge and slide joints can be arm coordinates")
@@ -127,7 +142,8 @@ def _coordinates(m) -> list[tuple[int, ...]]:
             group[max(a, b)] = min(a, b)
     coords: dict[int, list[int]] = {}
     for j in range(m.njnt):
-        coords.setdefault(root(j), []).append(j)
+        if j not in held:
+            coords.setdefault(root(j), []).append(j)
     return [tuple(v) for _, v in sorted(coords.items())]
 
 
@@ -177,6 +193,9 @@ class ModelIds:
     qpos: tuple[np.ndarray, ...]  # (M,) qpos addresses of each coordinate's joints
     dof: tuple[np.ndarray, ...]  # (M,) their dof addresses
     spans: np.ndarray  # (N, M) bool: muscle i spans coordinate j
+    # held joints: (qpos address, dof address, coordinate, qpos address of the joint it follows,
+    # polycoef a0..a4, the two joints' qpos0): q = q0 + sum a_k (x - x0)^k
+    dependents: tuple = ()
 
     @classmethod
     def of(cls, m: mujoco.MjModel) -> "ModelIds":
@@ -192,6 +211,15 @@ class ModelIds:
         if not coords:
             raise ValueError("the model has no joints")
         coord_of = {j: c for c, joints in enumerate(coords) for j in joints}
+        held = _held_joints(m)
+        for j, (k, _) in held.items():
+            if k not in coord_of:
+                raise ValueError(f"joint {m.joint(j).name!r} follows joint {m.joint(k).name!r}, which is no "
+                                 "coordinate (a joint equality may hold a joint only to a coordinate)")
+            coord_of[j] = coord_of[k]
+        dependents = tuple((int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j]), coord_of[k], int(m.jnt_qposadr[k]), coef,
+                            float(m.qpos0[m.jnt_qposadr[j]]), float(m.qpos0[m.jnt_qposadr[k]]))
+                           for j, (k, coef) in held.items())
         spans = np.zeros((muscles.size, len(coords)), dtype=bool)
         for k, (i, t) in enumerate(zip(muscles, tendons)):
             if m.tendon_num[t] and int(m.wrap_type[m.tendon_adr[t]]) == int(mujoco.mjtWrap.mjWRAP_JOINT):
@@ -204,7 +232,8 @@ class ModelIds:
             spans[k, sorted({coord_of[j] for j in joints})] = True
         return cls(muscles=muscles, tendons=tendons, coordinates=tuple(coords),
                    qpos=tuple(np.array([m.jnt_qposadr[j] for j in c]) for c in coords),
-                   dof=tuple(np.array([m.jnt_dofadr[j] for j in c]) for c in coords), spans=spans)
+                   dof=tuple(np.array([m.jnt_dofadr[j] for j in c]) for c in coords), spans=spans,
+                   dependents=dependents)
 
 
 class Physics(dm_mujoco.Physics):
@@ -263,7 +292,16 @@ class Physics(dm_mujoco.Physics):
         for value, qadr, dadr in zip(theta, ids.qpos, ids.dof):
             self.data.qpos[qadr] = value / len(qadr)
             self.data.qvel[dadr] = 0.0
+        for qadr, dadr, _, xadr, coef, q0, x0 in ids.dependents:
+            self.data.qpos[qadr] = q0 + np.polynomial.polynomial.polyval(self.data.qpos[xadr] - x0, coef)
+            self.data.qvel[dadr] = 0.0
         self.forward()
+
+    def _held_slopes(self):
+        """(coordinate, dof, dq/dtheta) of each held joint at the current pose."""
+        ids, q = self.model_ids, self.data.qpos
+        return [(c, dadr, np.polynomial.polynomial.polyval(q[xadr] - x0, np.polynomial.polynomial.polyder(coef))
+                 / len(ids.qpos[c])) for _, dadr, c, xadr, coef, _, x0 in ids.dependents]
 
     def moment_arms(self) -> np.ndarray:
         """(N, M) moment arms r_ij = −∂L_i/∂θ_j in m (per rad; for a slide joint, unitless) of muscle
@@ -283,12 +321,17 @@ class Physics(dm_mujoco.Physics):
         r = np.empty((ids.muscles.size, len(ids.dof)))
         for j, dofs in enumerate(ids.dof):
             r[:, j] = -jac[ids.tendons][:, dofs].sum(axis=1) / len(dofs)
+        for j, dadr, slope in self._held_slopes():
+            r[:, j] -= jac[ids.tendons, dadr] * slope
         return r
 
     def joint_torques(self) -> np.ndarray:
         """(M,) the muscles' generalized forces on the coordinates in N·m (``qfrc_actuator``)."""
         f = self.data.qfrc_actuator
-        return np.array([f[a].sum() / len(a) for a in self.model_ids.dof])
+        tau = np.array([f[a].sum() / len(a) for a in self.model_ids.dof])
+        for j, dadr, slope in self._held_slopes():
+            tau[j] += f[dadr] * slope
+        return tau
 
     # -- muscles
     def tendon_forces(self) -> np.ndarray:

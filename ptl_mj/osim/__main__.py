@@ -1,0 +1,8 @@
+"""``python -m ptl_mj.osim``: see :mod:`ptl_mj.osim.cli`."""
+
+import sys
+
+from ptl_mj.commands import entry_main
+
+if __name__ == "__main__":
+    sys.exit(entry_main("ptl_mj.osim.cli")())
