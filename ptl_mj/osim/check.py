@@ -55,22 +55,22 @@ def _grid_axes(physics, i, defaults):
     return cols, [np.linspace(*rng[j], n) for j, n in zip(cols, counts)]
 
 
-def _jumps(L: np.ndarray, axes, cols, names, muscle) -> tuple[list, np.ndarray]:
-    """Jumps of OpenSim's length along each grid axis, and a mask of postures beside one."""
+def _jumps(L: np.ndarray, R: np.ndarray, axes, cols, names, muscle) -> tuple[list, np.ndarray]:
+    """Jumps of OpenSim's length along each grid axis (a step beyond what its slopes at both ends
+    predict, trapezoidally, by more than :data:`JUMP`), and a mask of the postures beside one."""
     near = np.zeros(L.shape, bool)
     found = []
     for a in range(L.ndim):
+        h = axes[a][1] - axes[a][0]
         d = np.diff(L, axis=a)
-        pad = np.pad(d, [(1, 1) if k == a else (0, 0) for k in range(L.ndim)], mode="edge")
-        prev = np.take(pad, range(0, d.shape[a]), axis=a)
-        nxt = np.take(pad, range(2, d.shape[a] + 2), axis=a)
-        excess = np.abs(d - np.median(np.stack([prev, nxt]), axis=0))
-        for idx in zip(*np.nonzero(excess > JUMP)):
+        slope = -R[..., a]
+        predicted = h * (np.take(slope, range(0, L.shape[a] - 1), axis=a) + np.take(slope, range(1, L.shape[a]), axis=a)) / 2
+        for idx in zip(*np.nonzero(np.abs(d - predicted) > JUMP)):
             k = idx[a]
-            lo, hi = axes[a][k], axes[a][k + 1]
             others = {names[cols[b]]: round(float(axes[b][idx[b]]), 4) for b in range(L.ndim) if b != a}
-            found.append({"muscle": muscle, "coordinate": names[cols[a]], "between": [round(float(lo), 4), round(float(hi), 4)],
-                          "at": others, "jump_mm": round(float(np.take(d, [k], axis=a).ravel()[0] if L.ndim == 1 else d[idx]) * 1e3, 3)})
+            found.append({"muscle": muscle, "coordinate": names[cols[a]],
+                          "between": [round(float(axes[a][k]), 4), round(float(axes[a][k + 1]), 4)],
+                          "at": others, "step_beyond_slopes_mm": round(float((d - predicted)[idx]) * 1e3, 3)})
             for kk in (k, k + 1):
                 sl = list(idx)
                 sl[a] = kk
@@ -108,7 +108,7 @@ def _geometry(physics, ref) -> tuple[dict, list, dict]:
             Lm[idx] = physics.data.ten_length[physics.model_ids.tendons[i]]
             Rm[idx] = physics.moment_arms()[i, cols]
             Lo[idx], Ro[idx] = lo[i], so[i, cols]
-        found, near = _jumps(Lo, axes, cols, names, muscle)
+        found, near = _jumps(Lo, Ro, axes, cols, names, muscle)
         jumps += found
         dl, dr = np.abs(Lm - Lo), np.abs(Rm - Ro).max(axis=-1)
         away = ~near
@@ -131,8 +131,20 @@ def _without(text: str, wraps) -> str:
     return text
 
 
+def _locked(text: str, values: dict) -> str:
+    """``text`` with joint equalities holding the joints in ``values`` at those values."""
+    from ptl_mj.osim.mjcf import EQUALITY_SOLIMP, EQUALITY_SOLREF, num
+
+    lines = "".join(f'    <joint joint1="{j}" polycoef="{num(v)} 0 0 0 0" solref="{EQUALITY_SOLREF}" '
+                    f'solimp="{EQUALITY_SOLIMP}"/>\n' for j, v in values.items())
+    if "<equality>" in text:
+        return text.replace("<equality>\n", "<equality>\n" + lines, 1)
+    return text.replace("  <tendon>", f"  <equality>\n{lines}  </equality>\n  <tendon>", 1)
+
+
 def dynamics(xml_text: str, osim_path, inactive=(), patterns=PATTERNS, duration=DURATION) -> dict:
-    """Each pattern's max |Δq| (deg for hinges, mm for slides) and max |ΔF| (% F0) against OpenSim."""
+    """Each pattern's max |Δq| (deg for hinges, mm for slides) and max |ΔF| (% F0) against OpenSim.
+    Coordinates no muscle spans (a floating pelvis) are held at their start on both sides."""
     import mujoco
 
     from ptl_mj.osim.reference import OpenSimModel
@@ -142,11 +154,17 @@ def dynamics(xml_text: str, osim_path, inactive=(), patterns=PATTERNS, duration=
         path = Path(d) / "model.xml"
         path.write_text(_without(xml_text, inactive))
         p = load_physics(path)
+        rng = p.joint_range()
+        start = rng.mean(axis=1)
+        free = ~p.muscle_spans().any(axis=0)
+        lock = {n: float(v) for n, v, f in zip(p.joint_names(), start, free) if f}
+        if lock:
+            p.free()
+            path.write_text(_locked(_without(xml_text, inactive), lock))
+            p = load_physics(path)
     try:
         names = p.muscle_names()
         ref = OpenSimModel(osim_path, muscles=names, coordinates=p.joint_names(), inactive=inactive)
-        rng = p.joint_range()
-        start = rng.mean(axis=1)
         p.set_joint_angles(start)
         r0 = p.moment_arms()
         j_main = np.abs(r0).sum(axis=0).argmax()
@@ -158,24 +176,30 @@ def dynamics(xml_text: str, osim_path, inactive=(), patterns=PATTERNS, duration=
         out = {}
         for pattern in patterns:
             u = _excitation(pattern, groups)
-            sim = ref.simulate(start, u, duration)
+            sim = ref.simulate(start, u, duration, locked=tuple(lock))
+            bad = ~np.isfinite(sim["angles"]).all(axis=1)
+            n_ok = int(np.argmax(bad)) if bad.any() else sim["time"].size
             p.set_joint_angles(start)
             p.set_excitation(u(0.0))
             p.equilibrate_muscles()
-            n = sim["time"].size
+            n = n_ok
             q, f = np.empty((n, len(start))), np.empty((n, len(names)))
             q[0], f[0] = p.joint_angles(), p.tendon_forces()
             for k in range(1, n):
                 p.set_excitation(u(sim["time"][k - 1]))
                 p.step()
                 q[k], f[k] = p.joint_angles(), p.tendon_forces()
-            dq = np.abs(q - sim["angles"]).max(axis=0) * scale
-            df = np.abs(f - sim["tendon_force"]).max(axis=0) / f0
-            out[pattern] = {"max_abs_dq": {c: round(float(v), 4) for c, v in zip(p.joint_names(), dq)},
+            dq = np.abs(q - sim["angles"][:n]).max(axis=0) * scale
+            dF = np.abs(f - sim["tendon_force"][:n]) / f0
+            df = dF.max(axis=0)
+            out[pattern] = {"compared_s": round(float(sim["time"][n - 1]), 3),
+                            "opensim_failed_at_s": None if n == sim["time"].size else round(float(sim["time"][n]), 3),
+                            "max_abs_dq": {c: round(float(v), 4) for c, v in zip(p.joint_names(), dq)},
+                            "mean_abs_dF_percent_F0": round(float(dF.mean()) * 100, 4),
                             "max_abs_dq_unit": {c: ("deg" if h else "mm") for c, h in zip(p.joint_names(), hinge)},
                             "max_abs_dF_percent_F0": {mu: round(float(v) * 100, 4) for mu, v in zip(names, df)},
                             "within_ranges": bool(((q >= rng[:, 0]) & (q <= rng[:, 1])).all())}
-        return {"start": [round(float(v), 4) for v in start], "duration_s": duration,
+        return {"start": [round(float(v), 4) for v in start], "duration_s": duration, "held": sorted(lock),
                 "excitations": "piecewise constant per 1 ms step; groups by the sign of the moment arm about "
                                f"{p.joint_names()[j_main]}", "patterns": out}
     finally:
@@ -279,8 +303,9 @@ def summary(report: dict, worst: int = 3) -> list[str]:
             mdq = max(v["max_abs_dq"].items(), key=lambda kv: kv[1])
             mdf = max(v["max_abs_dF_percent_F0"].items(), key=lambda kv: kv[1])
             unit = v["max_abs_dq_unit"][mdq[0]]
+            failed = f"; OpenSim's integration failed at {v['opensim_failed_at_s']} s" if v["opensim_failed_at_s"] else ""
             lines.append(f"{label.replace('_', ' ')}, {pattern}: max |dq| {mdq[1]:.3f} {unit} ({mdq[0]}), "
-                         f"max |dF| {mdf[1]:.3f} % F0 ({mdf[0]})")
+                         f"max |dF| {mdf[1]:.3f} % F0 ({mdf[0]}), mean |dF| {v['mean_abs_dF_percent_F0']:.3f} % F0{failed}")
     if report["opensim_jumps"]:
         lines.append(f"OpenSim's own path jumps on the grid: {len(report['opensim_jumps'])} (listed in report.json)")
     return lines

@@ -217,9 +217,12 @@ def _meshes(osim: OsimModel, layout, options: Options, geoms: set) -> tuple[list
         mesh_name = loaded[path]
         scaled = mesh_name
         if g.scale != (1.0, 1.0, 1.0):
-            scaled = _unique(f"{mesh_name}-scaled", {m.name for m in meshes}, "mesh")
-            base = next(m for m in meshes if m.name == mesh_name)
-            meshes.append(mjcf.Mesh(scaled, base.vertices, base.faces, g.scale, f"{path.name} scaled {mjcf.nums(g.scale)}"))
+            if (path, g.scale) not in loaded:
+                loaded[(path, g.scale)] = _unique(f"{mesh_name}-scaled", {m.name for m in meshes}, "mesh")
+                base = next(m for m in meshes if m.name == mesh_name)
+                meshes.append(mjcf.Mesh(loaded[(path, g.scale)], base.vertices, base.faces, g.scale,
+                                        f"{path.name} scaled {mjcf.nums(g.scale)}"))
+            scaled = loaded[(path, g.scale)]
         body.geoms.append(mjcf.Geom(_unique(g.name or mesh_name, geoms, "geom"), "mesh", (), tuple(float(v) for v in p),
                                     ("quat", kinematics.quat(R)), f"Mesh {g.name} ({g.mesh_file}) on {g.frame}", "bone", scaled))
     if missing and not options.skip_missing_meshes:

@@ -30,7 +30,7 @@ from ptl_mj.osim import mjcf
 from ptl_mj.osim.functions import Function, PolynomialFit, evaluate, fit_polynomial
 from ptl_mj.osim.parse import GROUND, ConversionError, OsimModel, rotation_xyz
 
-MOVING_MASS = 1e-5  # kg of a MovingPathPoint's body (massless in OpenSim; MuJoCo needs a mass)
+MOVING_MASS = 1e-3  # kg of a MovingPathPoint's body (massless in OpenSim; MuJoCo needs a mass)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -16,6 +16,10 @@ from ptl_mj.physics.actuation import ERROR_SLOTS
 from ptl_mj.physics.muscle import BIASPRM_FIELDS, DYNPRM_FIELDS, MuscleParams
 
 
+EQUALITY_SOLREF = "0.002 1"  # s, damping ratio: the stiffest MuJoCo keeps stable at 1 ms steps
+EQUALITY_SOLIMP = "0.9999 0.9999 0.001 0.5 2"
+
+
 def num(x) -> str:
     s = repr(float(x))
     if s == "-0.0":
@@ -222,10 +226,12 @@ def write(model: Model) -> str:
     _body(model.world, "    ", out, world=True)
     out.append("    </frame>\n  </worldbody>\n")
     if model.equalities:
-        out.append("\n  <equality>\n")
+        out.append("\n  <!-- joint equalities held near-rigidly (OpenSim's are exact): time constant 2 steps, impedance 0.9999 -->\n"
+                   f"  <equality>\n")
         for e in model.equalities:
             out.append(_comment(e.comment, "    "))
-            out.append(f"    <joint joint1={quoteattr(e.joint1)} joint2={quoteattr(e.joint2)} polycoef=\"{nums(e.polycoef)}\"/>\n")
+            out.append(f"    <joint joint1={quoteattr(e.joint1)} joint2={quoteattr(e.joint2)} polycoef=\"{nums(e.polycoef)}\" "
+                       f"solref=\"{EQUALITY_SOLREF}\" solimp=\"{EQUALITY_SOLIMP}\"/>\n")
         out.append("  </equality>\n")
     out.append("\n  <!-- OpenSim's GeometryPaths: path points in order, each wrap object in the segment where OpenSim wraps it -->\n"
                "  <tendon>\n")

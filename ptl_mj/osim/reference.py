@@ -125,10 +125,11 @@ class OpenSimModel:
             out.append(found)
         return out
 
-    def simulate(self, q0, excitation, duration: float, dt: float = 1e-3) -> dict[str, np.ndarray]:
+    def simulate(self, q0, excitation, duration: float, dt: float = 1e-3, locked=()) -> dict[str, np.ndarray]:
         """Forward dynamics from rest at ``q0`` with muscles in equilibrium at activation
-        clamp(u(0), a_min, 1). ``excitation(t)`` → (N,) held on [t_k, t_k+1). Returns ``time``,
-        ``angles`` (n+1, M), ``tendon_force`` (n+1, N) N."""
+        clamp(u(0), a_min, 1), the coordinates named in ``locked`` held at their ``q0``.
+        ``excitation(t)`` → (N,) held on [t_k, t_k+1). Returns ``time``, ``angles`` (n+1, M),
+        ``tendon_force`` (n+1, N) N."""
         osim = self.osim
         model = self._build()
         controller = osim.PrescribedController()
@@ -149,6 +150,8 @@ class OpenSimModel:
         cs = model.getCoordinateSet()
         for i in range(cs.getSize()):
             cs.get(i).setSpeedValue(state, 0.0)
+        for name in locked:
+            cs.get(name).setLocked(state, True)
         for i, (m, c) in enumerate(zip(muscles, controls)):
             c.setValue(float(u[0, i]))
             m.setActivation(state, float(min(max(u[0, i], m.get_minimum_activation()), 1.0)))
