@@ -79,6 +79,7 @@ nav:
       - Arm26: arm26.md
       - Arm26 reaches: arm26_tasks.md
       - Bring your own arm: own_arm.md
+      - OpenSim models in: osim.md
       - Evaluation across joints: evaluation_multijoint.md
   - Results:
       - Results: results.md

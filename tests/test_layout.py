@@ -16,6 +16,7 @@ PACKAGE = ROOT / "ptl_mj"
 LAYERS = {
     "files": 0, "progress": 0, "rundir": 0, "commands": 0, "provenance": 0, "resources": 0, "typed_config": 0,
     "physics": 1,
+    "osim": 2,  # OpenSim models in: parses, fits and writes MJCF; checks through physics
     "suite": 2,
     "learn": 3, "control": 3,
     "viz": 4,

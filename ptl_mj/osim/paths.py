@@ -194,27 +194,26 @@ def _evaluate(model: mjcf.Model, tendons: list, params: list, grid_fn):
     """Lengths (P, T) of candidate ``tendons`` over the postures ``grid_fn(physics)`` gives, from a
     model with one muscle per candidate (``params``: each one's MuscleParams; the muscles are not
     simulated: only the kinematics are computed, the muscle callbacks suspended)."""
-    from ptl_mj.physics.model import Physics, callbacks_suspended, compile_physics
+    from ptl_mj.physics.model import Physics, callbacks_suspended
 
     trial = dataclasses.replace(model, tendons=list(tendons),
                                 muscles=[mjcf.Muscle(t.name, t.name, p) for t, p in zip(tendons, params)], meshes=[])
-    with tempfile.TemporaryDirectory() as d:
+    with tempfile.TemporaryDirectory() as d, callbacks_suspended():
         path = Path(d) / "candidates.xml"
         path.write_text(mjcf.write(trial))
         try:
-            physics = compile_physics(path, Physics)
+            physics = Physics.from_xml_path(str(path))
         except ValueError as err:
             raise ConversionError(f"the candidate paths do not compile: {err}") from None
-    try:
-        grid = grid_fn(physics)
-        lengths = np.empty((len(grid), len(tendons)))
-        with callbacks_suspended():
+        try:
+            grid = grid_fn(physics)
+            lengths = np.empty((len(grid), len(tendons)))
             for k, q in enumerate(grid):
                 physics.set_joint_angles(q)
                 lengths[k] = physics.data.ten_length[physics.model_ids.tendons]
-        return lengths, physics.joint_names()
-    finally:
-        physics.free()
+            return lengths, physics.joint_names()
+        finally:
+            physics.free()
 
 
 def _score(dl, dr):
