@@ -89,6 +89,7 @@ nav:
   - Development: development.md
   - API reference:
       - ptl_mj.physics: api/physics.md
+      - ptl_mj.osim: api/osim.md
       - ptl_mj.suite: api/suite.md
       - ptl_mj.learn: api/learn.md
       - ptl_mj.control: api/control.md

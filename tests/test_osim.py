@@ -10,7 +10,6 @@ report) and a converted model through the tasks, training, Gymnasium, CMC and a 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import re
@@ -22,6 +21,7 @@ import pytest
 from ptl_mj.osim import check, functions
 from ptl_mj.osim.cli import main
 from ptl_mj.osim.convert import THELEN_PROPERTIES, Options, convert
+from ptl_mj.osim.parse import read
 from ptl_mj.physics import load_physics
 from ptl_mj.physics.muscle import BIASPRM_FIELDS, DYNPRM_FIELDS, MuscleParams
 
@@ -79,14 +79,19 @@ def test_the_leg_follows_its_knee_through_joint_equalities(leg_xml):
         knee = p.joint_names().index("knee_angle_r")
         q = np.array([0.0, 1.0, 0.0, 0.3, -1.0, 0.1])
         p.set_joint_angles(q)
-        m = p.model.ptr
-        tx = p.data.qpos[m.jnt_qposadr[m.joint("knee_r_translation1").id]]
-        # the fit's value plus its constant in the body position equals OpenSim's SimmSpline within the fit's error
+        m, d = p.model.ptr, p.data
+        # the tibia sits where OpenSim's knee splines put it in the femur's frame, within the fits' errors
+        knee_r = next(j for j in read(LEG).joints if j.name == "knee_r")
+        splines = {a.name: a.function for a in knee_r.axes}
+        femur, tibia = m.body("femur_r").id, m.body("tibia_r").id
+        rel = d.xmat[femur].reshape(3, 3).T @ (d.xpos[tibia] - d.xpos[femur])
         text = leg_xml.read_text()
-        err = float(re.search(r"knee_r translation1 = f\(knee_angle_r\): quartic fit on \S+ \S+ max error (\S+) m",
-                              text).group(1))
-        assert err < 5e-4
-        assert np.isfinite(tx)
+        for k, axis in enumerate(("translation1", "translation2")):
+            err = float(re.search(rf"knee_r {axis} = f\(knee_angle_r\): quartic fit on \S+ \S+ max error (\S+) m",
+                                  text).group(1))
+            assert err < 5e-4
+            assert abs(rel[k] - functions.evaluate(splines[axis], q[knee])) <= err + 1e-12
+        assert abs(rel[2]) < 1e-12
         # moment arms are -dL/dq through the joints that follow the knee
         h = 1e-6
         dq = np.zeros(6)

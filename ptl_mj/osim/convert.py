@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ptl_mj.osim import kinematics, mjcf, paths
-from ptl_mj.osim.parse import GROUND, ConversionError, OsimModel, read
+from ptl_mj.osim.parse import ConversionError, OsimModel, read
 
 __all__ = ["ConversionError", "Conversion", "Options", "convert", "THELEN_PROPERTIES"]
 

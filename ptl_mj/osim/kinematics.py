@@ -28,7 +28,7 @@ import numpy as np
 
 from ptl_mj.osim import mjcf
 from ptl_mj.osim.functions import Function, PolynomialFit, evaluate, fit_polynomial
-from ptl_mj.osim.parse import GROUND, ConversionError, OsimModel, rotation_xyz
+from ptl_mj.osim.parse import GROUND, ConversionError, OsimModel
 
 MOVING_MASS = 1e-3  # kg of a MovingPathPoint's body (massless in OpenSim; MuJoCo needs a mass)
 
@@ -58,8 +58,9 @@ class Layout:
 
 
 def quat(R: np.ndarray) -> tuple:
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
+    """MuJoCo's (w, x, y, z) quaternion of rotation matrix ``R`` (one more entry than R's rows)."""
+    q = np.empty(R.shape[0] + 1)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
     return tuple(float(v) for v in q)
 
 
