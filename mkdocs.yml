@@ -79,6 +79,7 @@ nav:
       - Arm26: arm26.md
       - Arm26 reaches: arm26_tasks.md
       - Bring your own arm: own_arm.md
+      - OpenSim models in: osim.md
       - Evaluation across joints: evaluation_multijoint.md
   - Results:
       - Results: results.md
@@ -88,6 +89,7 @@ nav:
   - Development: development.md
   - API reference:
       - ptl_mj.physics: api/physics.md
+      - ptl_mj.osim: api/osim.md
       - ptl_mj.suite: api/suite.md
       - ptl_mj.learn: api/learn.md
       - ptl_mj.control: api/control.md
