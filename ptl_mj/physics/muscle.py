@@ -20,8 +20,9 @@ control (:mod:`ptl_mj.control.cmc`) composes them into the force it inverts.
 Integration (ours, not OpenSim's; docs/model.md, "Integration scheme"): one call to
 :func:`advance` moves a muscle over one time step. Where the fiber is mild, classical RK4 in as
 many equal substeps as the fiber ODE's stiffness at the step's start needs (``|∂l̇ce/∂lce|·h <= 0.5``,
-at most :data:`_MAX_EXPLICIT`), accepted only if the stiffness at every substep's ends stays
-inside RK4's stability region (``<= 1`` per substep) and the fiber ends valid. Otherwise the step
+at most :data:`_MAX_EXPLICIT`), accepted only if the fiber ends valid and, where the step has
+several substeps, the stiffness at every substep boundary and at the end stays well inside RK4's
+stability region (``<= 1`` per substep). Otherwise the step
 is taken again implicitly: the activation by RK4 (its ODE does not involve the fiber) and the
 fiber by backward Euler in :data:`_IMPLICIT_SUBSTEPS` substeps, each a bracketed root of one
 equation, stable at any stiffness (inactive muscles stretched fast reach eigenvalues of -10⁶ 1/s).
@@ -300,10 +301,11 @@ def rates(pd, pb, a, lce, lmt, u):
 @numba.njit(cache=True)
 def _rk4(pd, pb, a, lce, u, h, l0, l1, l2, n, adot, vdot):
     """n classical RK4 substeps of h/n from (a, lce), whose rates (adot, vdot) are given. Returns
-    (a, lce, ok): ok is False unless the fiber's stiffness·(h/n) at every substep's start and at the
-    end lies inside RK4's stability region (:data:`_RK4_STABLE`) and the end is a valid fiber
-    (finite, between the shortest fiber and 10·lopt): a step that ran into a stiff region shows it
-    at the next substep boundary."""
+    (a, lce, ok): ok is False unless the end is a valid fiber (finite, between the shortest fiber and
+    10·lopt) and, for n > 1, the fiber's stiffness·(h/n) at every substep boundary and at the end lies
+    inside RK4's stability region (:data:`_RK4_STABLE`): a step that runs into a stiff region shows
+    it at the next boundary. A one-substep step (the start's stiffness·h <= 0.5) is checked by its
+    end state only, at no extra cost; the next step starts from its stiffness."""
     dt = h / n
     for k in range(n):
         s = k * dt
@@ -326,6 +328,8 @@ def _rk4(pd, pb, a, lce, u, h, l0, l1, l2, n, adot, vdot):
     lmin = pennation(pd[1], pd[3], pb[7], lce)[2]
     if not (math.isfinite(a) and lmin < lce <= 10.0 * pd[1]):
         return a, lce, False
+    if n == 1:
+        return a, lce, True
     le = l0 + h * (l1 + h * l2)
     return a, lce, _stable(pd, pb, a, lce, le, u, rates(pd, pb, a, lce, le, u)[1], dt)
 
