@@ -4,5 +4,7 @@ import sys
 
 from ptl_mj.commands import entry_main
 
+main = entry_main("ptl_mj.osim.cli", standalone=__name__ == "__main__")
+
 if __name__ == "__main__":
-    sys.exit(entry_main("ptl_mj.osim.cli")())
+    sys.exit(main())

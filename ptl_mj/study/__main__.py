@@ -10,12 +10,14 @@ from ptl_mj.commands import command, entry_main
 SUBCOMMANDS = {"docs": "ptl_mj.study.docs", "ceiling": "ptl_mj.study.ceiling", "cmc": "ptl_mj.study.records"}
 
 
-def main(argv=None) -> int:
+def _main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] in SUBCOMMANDS:
-        sub = entry_main(SUBCOMMANDS[argv[0]], standalone=__name__ == "__main__")
-        return command()(sub)(argv[1:])
+        return entry_main(SUBCOMMANDS[argv[0]], standalone=__name__ == "__main__")(argv[1:])
     return entry_main("ptl_mj.study.report", standalone=__name__ == "__main__")(argv)
+
+
+main = command()(_main)  # the standard of every command (ptl_mj.commands)
 
 
 if __name__ == "__main__":
