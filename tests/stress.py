@@ -13,7 +13,11 @@ with the muscles in equilibrium at a random activation per muscle (``equilibrate
 
 :func:`run_episode` steps MuJoCo (``mj_step2`` + ``mj_step1``, as ``Physics.step``) in compiled code
 and checks every step: no recorded muscle error, finite joint state, and each tendon force at most
-F0·(Flen + f_pe(l̃)), the fiber's largest active force plus its passive force at its length.
+the fiber's largest active force plus its passive force at its length,
+F0·(max(Flen, f_v(1, ṽ_MT)) + f_pe(l̃)): Flen, or more where the musculotendon unit lengthens
+fast, ṽ_MT = max(l̇_MT, 0)/(vmax·lopt), because Thelen's force–velocity curve continues linearly
+past 0.95·Flen (as OpenSim's does; an active fiber stretched at 0.6 vmax, as bang-bang excitations
+do to the paper arm's elbow flexor, carries 1.44 F0 in the exact solution).
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ import numpy as np
 
 from ptl_mj.learn.episode import mj_step_addresses, timers_off
 from ptl_mj.physics.actuation import ERROR_SLOTS, tendon_forces_at
-from ptl_mj.physics.muscle import passive_force_length, pennation
+from ptl_mj.physics.muscle import force_velocity, passive_force_length, pennation
 from ptl_mj.suite.kinematics import call_model_data
 
 KINDS = ("bang_bang", "noise", "dwell", "limp_then_full")
@@ -71,8 +75,8 @@ def start(physics, rng: np.random.Generator, posture: bool) -> None:
 
 
 @numba.njit(cache=True, nogil=True)
-def _episode(step1, step2, mptr, dptr, ctrl, muscles, u, dyntype, dynprm, biasprm, actadr, act, length, userdata,
-             qpos):
+def _episode(step1, step2, mptr, dptr, ctrl, muscles, u, dyntype, dynprm, biasprm, actadr, act, length, velocity,
+             userdata, qpos):
     force = np.zeros(dyntype.shape[0])
     worst = 0.0
     for t in range(u.shape[0]):
@@ -90,7 +94,9 @@ def _episode(step1, step2, mptr, dptr, ctrl, muscles, u, dyntype, dynprm, biaspr
             m = muscles[i]
             pd, pb = dynprm[m], biasprm[m]
             lce = pennation(pd[1], pd[3], pb[7], act[actadr[m] + 1])[0]
-            bound = pd[0] * (pb[5] + passive_force_length(lce / pd[1], pb[3], pb[1]))
+            stretch = max(velocity[m], 0.0) / (pd[4] * pd[1])
+            active = max(pb[5], force_velocity(1.0, stretch, pb[4], pb[5], pb[6]))
+            bound = pd[0] * (active + passive_force_length(lce / pd[1], pb[3], pb[1]))
             ratio = force[m] / bound
             if not np.isfinite(force[m]):
                 return NOT_FINITE, t + 1, worst
@@ -120,7 +126,7 @@ def run_controls(physics, u: np.ndarray) -> Outcome:
         status, step, worst = _episode(*mj_step_addresses(), m._address, d._address, d.ctrl, ids.astype(np.int64),
                                        np.ascontiguousarray(u, dtype=float), m.actuator_dyntype, m.actuator_dynprm,
                                        m.actuator_biasprm, m.actuator_actadr, d.act, d.actuator_length,
-                                       d.userdata[:ERROR_SLOTS], d.qpos)
+                                       d.actuator_velocity, d.userdata[:ERROR_SLOTS], d.qpos)
     return Outcome(int(status), int(step), float(worst))
 
 

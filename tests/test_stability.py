@@ -4,7 +4,8 @@ Episodes of 2 s from :mod:`stress`'s seeded generators — bang-bang, noise, lon
 full — from rest and from random postures with the muscles in equilibrium at random
 activations, on both shipped arms and on stiffer variants of ``tests/data/one_joint_three_muscles.xml``
 built here (a 0.4 kg forearm, muscles of 1-2 kN): every step ends with no muscle error, a finite
-state, and each tendon force at most F0·(Flen + f_pe(l̃)) (:func:`stress.run_episode`). Before the
+state, and each tendon force at most the fiber's largest active force plus its passive force,
+F0·(max(Flen, f_v(1, ṽ_MT)) + f_pe(l̃)) (:mod:`stress` says why the lengthening speed enters). Before the
 implicit fallback, such episodes broke on Arm26 (about 1 in 18 from random postures) and on the
 stiff arms. hypothesis adds arbitrary piecewise-constant excitation sequences. ``pytest -m soak``
 runs 10⁴ episodes. A truly bad state still fails loudly, as one ``MuscleStateError`` naming the
