@@ -8,15 +8,14 @@
 Each sub-env is a :class:`~ptl_mj.gym.env.ReachEnv` of any model the suite has (its own task,
 phase schedule and ``MjData``; one shared ``MjModel``); :meth:`ReachVectorEnv.step` steps every arm
 with one call of a Numba kernel that runs without the GIL, the arms split into ``num_threads``
-contiguous blocks, one per thread (claimed arm by arm, see :func:`_work`). Per arm
-the kernel does exactly what ``ReachEnv.step`` does through the task: clip, execution noise from
-the current tendon forces (eq. 30), MuJoCo's ``mj_step2`` + ``mj_step1`` called by address in the
-``libmujoco`` the bindings load (so the Thelen callbacks of :mod:`ptl_mj.physics.actuation` run),
-the true state recorded into the task's episode arrays, the evaluation (eq. 20-21) with
-:func:`ptl_mj.suite.evaluation.evaluate_directed` (the task's muscle directions), the tendon
-forces with :func:`ptl_mj.physics.actuation.tendon_forces_at`, sensor noise (eq. 28-29) from the
-task's draws, and the reward (another model than the paper arm: its hand error after the kernel,
-per arm). Python runs only once per arm per episode: resets (``ReachEnv.reset``) and the
+contiguous blocks, one per thread (claimed arm by arm, see :func:`_work`). Per arm the kernel
+maps and records the action as ``ReachEnv.step`` does, then takes the one compiled arm step that
+the learner's episode takes too (:func:`ptl_mj.suite.step.arm_step`: clip, execution noise from
+the current tendon forces (eq. 30), MuJoCo's step (so the Thelen callbacks of
+:mod:`ptl_mj.physics.actuation` run), the true state into the task's episode arrays, the
+evaluation (eq. 20-21), the observation with sensor noise (eq. 28-29) in ``ReachEnv``'s flat
+layout, the new tendon forces), then ``ReachEnv``'s reward (another model than the paper arm: its
+hand error after the kernel, per arm). Python runs only once per arm per episode: resets (``ReachEnv.reset``) and the
 episode's end (``Reach.record_external_steps``: metrics and the phase update, eq. 16-17). So
 sub-env i is bit for bit ``ReachEnv`` reset with seed s + i (tested, phased targets and both
 noises on, across autoresets); rewards, observation layout, truncation and ``info`` are its,
@@ -41,6 +40,7 @@ import math
 import os
 import threading
 import weakref
+from collections import namedtuple
 from typing import Any
 
 import numba
@@ -52,24 +52,29 @@ from numba import carray, types
 from numba.core.extending import intrinsic
 
 from ptl_mj.gym.env import REWARDS, ReachEnv
-from ptl_mj.learn.episode import MUJOCO_WARNING, MUSCLE_ERROR, NOT_FINITE, OK, mj_step_addresses, timers_off
 from ptl_mj.physics import actuation
 from ptl_mj.physics.actuation import tendon_forces_at
 from ptl_mj.physics.arm import SIMULATION_LOCK
-from ptl_mj.physics.muscle import DYNPRM_FIELDS
-from ptl_mj.suite.evaluation import evaluate_directed, paper_arm_directions
+from ptl_mj.suite import step as arm_step
+from ptl_mj.suite.step import MUJOCO_WARNING, MUSCLE_ERROR, NOT_FINITE, OK, Arm, Episode, timers_off
 
 FAULTS = {MUSCLE_ERROR: "muscle_state", NOT_FINITE: "not_finite", MUJOCO_WARNING: "mujoco_warning"}
-_OBS_KEYS = ("joint_angles", "joint_velocities", "target", "target_velocity", "error", "activation",
-             "excitation", "tendon_force")
-_A_MIN = DYNPRM_FIELDS.index("minimum_activation")
-# columns of the per-arm address table
-(_MODEL, _DATA, _QPOS, _QVEL, _CTRL, _ACT, _LENGTH, _USERDATA, _WARNING, _TARGET, _TARGET_VELOCITY, _THETA,
- _THETA_DOT, _BAND_LOW, _BAND_HIGH, _SENSOR, _EXECUTION, _ACTIONS) = range(18)
-_ADDRESSES = 18
-# entries of the integer configuration
-(_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2, _REPEAT,
- _TWO_LINK) = range(14)
+ADDRESSES = np.dtype([(name, np.int64) for name in (
+    "model", "data", "qpos", "qvel", "ctrl", "act", "length", "userdata", "warning", "target", "target_velocity",
+    "theta", "theta_dot", "band_low", "band_high", "sensor", "execution", "actions")])
+"""A row of the per-arm address table: sub-env i's ``mjModel``/``mjData``, its ``mjData`` arrays and
+its episode's arrays (:class:`ptl_mj.suite.reach.EpisodeArrays`, a noise that is off: 0), and the
+actions it recorded (``ReachEnv.episode_actions``)."""
+Sizes = namedtuple("Sizes", "steps nq nv nu na nuserdata nwarning wstride")
+"""The arrays' lengths (shared by every arm: one model, one task); ``wstride`` the warning counters' stride."""
+Settings = namedtuple("Settings", "symmetric reward repeat two_link upper fore")
+"""``ReachEnv``'s: actions in [-1, 1], the reward (an index of :data:`~ptl_mj.gym.env.REWARDS`),
+``action_repeat``, whether the hand error is the two-link arm's (link lengths ``upper``, ``fore``)."""
+Batch = namedtuple("Batch", "yield_fn active table sizes settings muscles scoring layout step1 step2 qadr dadr "
+                            "actions mapped applied t force obs reward truncated tracking hand evaluation status")
+"""Everything a step of the batch reads and writes: the helpers' ``sched_yield``, the arms
+stepped, the address table (:data:`ADDRESSES`), :data:`Sizes`, :data:`Settings`, the records of
+:func:`ptl_mj.suite.step.arm_step` that every arm shares, and the per-arm buffers (row i arm i)."""
 
 
 # -- compiled helpers
@@ -80,19 +85,6 @@ def _f64(typingctx, address):
         return builder.inttoptr(args[0], ir.PointerType(ir.DoubleType()))
 
     return types.CPointer(types.float64)(types.int64), codegen
-
-
-@intrinsic
-def _call(typingctx, fn, m, d):
-    """Call ``void fn(const mjModel*, mjData*)`` given integer addresses (``mj_step1``/``mj_step2``)."""
-    def codegen(context, builder, signature, args):
-        ptr = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
-        builder.call(builder.inttoptr(args[0], fnty.as_pointer()),
-                     [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
-        return context.get_dummy_value()
-
-    return types.void(types.int64, types.int64, types.int64), codegen
 
 
 @intrinsic
@@ -203,110 +195,57 @@ def hand_distance(l1, l2, a1, a2, b1, b2):
 
 
 @numba.njit(cache=True, nogil=True)
-def _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, directions, dyntype, dynprm, biasprm, actadr, offsets,
-              actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation, status):
-    """One ``ReachEnv.step`` of arm i, from its address row ``table[i]``; see the module doc."""
-    steps, nq, nv, nu, na = conf[_STEPS], conf[_NQ], conf[_NV], conf[_NU], conf[_NA]
-    nj, nm = qgroups.shape[0], muscles.shape[0]
-    row = table[i]
-    qpos, qvel = carray(_f64(row[_QPOS]), (nq,)), carray(_f64(row[_QVEL]), (nv,))
-    ctrl, act = carray(_f64(row[_CTRL]), (nu,)), carray(_f64(row[_ACT]), (na,))
-    length, userdata = carray(_f64(row[_LENGTH]), (nu,)), carray(_f64(row[_USERDATA]), (conf[_NUD],))
-    wstride = conf[_WSTRIDE]
-    warnings = carray(_i32(row[_WARNING]), (conf[_NWARN] * wstride,))
-    target = carray(_f64(row[_TARGET]), (steps + 1, nj))
-    target_velocity = carray(_f64(row[_TARGET_VELOCITY]), (steps + 1, nj))
-    theta, theta_dot = carray(_f64(row[_THETA]), (steps + 1, nj)), carray(_f64(row[_THETA_DOT]), (steps + 1, nj))
-    band_low, band_high = carray(_f64(row[_BAND_LOW]), (steps + 1, nj)), carray(_f64(row[_BAND_HIGH]), (steps + 1, nj))
-    noisy_sensor, noisy_execution = row[_SENSOR] != 0, row[_EXECUTION] != 0
-    recorded = carray(_f64(row[_ACTIONS]), (steps, nm))
-    v, l1, l2 = fparams[5], fparams[6], fparams[7]
-    t = t_now[i]
-    f = force[i]
-    o = obs[i]
-    warned = 0
-    for w in range(conf[_NWARN]):
-        warned += warnings[w * wstride]
-    # before_step (ReachEnv.step, Reach.before_step): map, record, clip, execution noise (eq. 30)
-    u = np.empty(nm)
-    for k in range(nm):
-        a = np.float64(actions[i, k])
-        if conf[_SYMMETRIC]:
+def _step_env(i, b):
+    """One ``ReachEnv.step`` of arm i of the :data:`Batch` ``b``: its actions mapped and recorded,
+    :func:`ptl_mj.suite.step.arm_step` on its arrays (address row ``b.table[i]``), then
+    ``ReachEnv``'s reward and errors."""
+    sz, row = b.sizes, b.table[i]
+    nj, nm = b.qadr.shape[0], b.muscles.ids.shape[0]
+    steps = sz.steps
+    arm = Arm(b.step1, b.step2, row.model, row.data, carray(_f64(row.qpos), (sz.nq,)),
+              carray(_f64(row.qvel), (sz.nv,)), carray(_f64(row.ctrl), (sz.nu,)), carray(_f64(row.act), (sz.na,)),
+              carray(_f64(row.length), (sz.nu,)), carray(_f64(row.userdata), (sz.nuserdata,)),
+              carray(_i32(row.warning), (sz.nwarning * sz.wstride,))[::sz.wstride], b.qadr, b.dadr)
+    ep = Episode(carray(_f64(row.target), (steps + 1, nj)), carray(_f64(row.target_velocity), (steps + 1, nj)),
+                 carray(_f64(row.theta), (steps + 1, nj)), carray(_f64(row.theta_dot), (steps + 1, nj)),
+                 carray(_f64(row.band_low), (steps + 1, nj)), carray(_f64(row.band_high), (steps + 1, nj)),
+                 carray(_f64(row.sensor), (steps + 1 if row.sensor != 0 else 0, 2 * nj)),
+                 carray(_f64(row.execution), (steps if row.execution != 0 else 0, nm)))
+    recorded = carray(_f64(row.actions), (steps, nm))
+    t = b.t[i]
+    u = b.mapped[i]
+    for k in range(nm):  # ReachEnv.step: map, record (then the step clips)
+        a = b.actions[i, k]
+        if b.settings.symmetric:
             a = (a + 1.0) * 0.5
         recorded[t, k] = a
-        x = min(max(a, 0.0), 1.0)
-        if noisy_execution:
-            z = carray(_f64(row[_EXECUTION]), (steps, nm))[t, k]
-            x = min(max(x + v * f[muscles[k]] * z, 0.0), 1.0)
-        u[k] = x
-        ctrl[muscles[k]] = x
-    _call(conf[_STEP2], row[_MODEL], row[_DATA])
-    _call(conf[_STEP1], row[_MODEL], row[_DATA])
+        u[k] = a
+    status = arm_step.arm_step(arm, b.muscles, ep, b.scoring, b.layout, t, u, b.force[i], b.applied[i],
+                               b.evaluation[i], b.obs[i])
     t += 1
-    t_now[i] = t
-    if userdata[0] != 0.0:
-        status[i] = MUSCLE_ERROR
+    b.t[i] = t
+    if status != OK:
+        b.status[i] = status
         return
-    now = 0
-    for w in range(conf[_NWARN]):
-        now += warnings[w * wstride]
-    if now != warned:
-        status[i] = MUJOCO_WARNING
-        return
-    # after_step: the true state (Physics.joint_angles / joint_velocities: sums of the joints' halves)
-    for j in range(nj):
-        q, dq = qpos[qgroups[j, 0]], qvel[dgroups[j, 0]]
-        for g in range(1, qgroups.shape[1]):
-            if qgroups[j, g] >= 0:
-                q += qpos[qgroups[j, g]]
-                dq += qvel[dgroups[j, g]]
-        theta[t, j], theta_dot[t, j] = q, dq
-        if not math.isfinite(q):
-            status[i] = NOT_FINITE
-            return
-    # get_reward: eq. 20-21 on the true error to the band [band_low, band_high] (= θ_T by default)
-    angle_err, velocity_err = np.empty(nj), np.empty(nj)
-    for j in range(nj):
-        angle_err[j] = min(max(theta[t, j], band_low[t, j]), band_high[t, j]) - theta[t, j]
-        velocity_err[j] = target_velocity[t, j] - theta_dot[t, j]
-    e = evaluation[i]
-    evaluate_directed(angle_err, velocity_err, directions, fparams[:5], e)
-    # get_observation (sensor noise, eq. 28-29), in ReachEnv's flat layout
-    for j in range(nj):
-        a = theta[t, j]
-        w = theta_dot[t, j]
-        if noisy_sensor:
-            sensor = carray(_f64(row[_SENSOR]), (steps + 1, 2 * nj))
-            a += sensor[t, j]
-            w += sensor[t, nj + j]
-        o[offsets[0] + j] = a
-        o[offsets[1] + j] = w
-        o[offsets[2] + j] = target[t, j]
-        o[offsets[3] + j] = target_velocity[t, j]
-        o[offsets[4] + j] = target[t, j] - a
-    tendon_forces_at(dyntype, dynprm, biasprm, actadr, act, length, f)
-    for k in range(nm):
-        m = muscles[k]
-        o[offsets[5] + k] = min(max(act[actadr[m]], dynprm[m, _A_MIN]), 1.0)
-        o[offsets[6] + k] = u[k]
-        o[offsets[7] + k] = f[m]
     # ReachEnv's reward and errors
     diff = np.empty(nj)
     for j in range(nj):
-        diff[j] = target[t, j] - theta[t, j]
-    tracking[i] = vector_norm(diff)
-    if conf[_TWO_LINK]:
-        hand[i] = hand_distance(l1, l2, target[t, 0], target[t, 1], theta[t, 0], theta[t, 1])
+        diff[j] = ep.target[t, j] - ep.theta[t, j]
+    b.tracking[i] = vector_norm(diff)
+    st = b.settings
+    if st.two_link:
+        b.hand[i] = hand_distance(st.upper, st.fore, ep.target[t, 0], ep.target[t, 1], ep.theta[t, 0],
+                                  ep.theta[t, 1])
     else:  # another model's hand: ReachVectorEnv._hands computes it after the kernel
-        hand[i] = 0.0
-    code = conf[_REWARD]
-    if code == 0:
-        reward[i] = -tracking[i]
-    elif code == 1:
-        reward[i] = -hand[i]
+        b.hand[i] = 0.0
+    if st.reward == 0:
+        b.reward[i] = -b.tracking[i]
+    elif st.reward == 1:
+        b.reward[i] = -b.hand[i]
     else:
-        reward[i] = -pairwise_sum(e.reshape(e.size))
-    truncated[i] = t == steps
+        e = b.evaluation[i]
+        b.reward[i] = -pairwise_sum(e.reshape(e.size))
+    b.truncated[i] = t == steps
 
 
 @intrinsic
@@ -370,9 +309,7 @@ def _begin(control, bounds):
 
 
 @numba.njit(cache=True, nogil=True)
-def _work(control, bounds, block, lead, yield_fn, active, conf, table, fparams, qgroups, dgroups, muscles, directions, dyntype,
-          dynprm, biasprm, actadr, offsets, actions, t_now, force, obs, reward, truncated, tracking, hand,
-          evaluation, status):
+def _work(control, bounds, block, lead, batch):
     """Step the arms of this thread's ``block``, claimed one at a time (atomic counters), then
     those left in the other blocks; the lead (the caller of ``step``) then waits for the arms
     other threads still hold and returns how many episodes ended. Each arm stays with its
@@ -382,6 +319,7 @@ def _work(control, bounds, block, lead, yield_fn, active, conf, table, fparams, 
     base = control.ctypes.data
     blocks = bounds.shape[0] - 1
     n = bounds[blocks]
+    status, truncated, reward = batch.status, batch.truncated, batch.reward
     for k in range(blocks):
         b = (block + k) % blocks
         end = bounds[b + 1]
@@ -389,13 +327,11 @@ def _work(control, bounds, block, lead, yield_fn, active, conf, table, fparams, 
             i = _fetch_add(base + 8 * (_NEXT + b), 1)
             if i >= end:
                 break
-            if active[i]:
-                repeat = conf[_REPEAT]
+            if batch.active[i]:
+                repeat = batch.settings.repeat
                 total = 0.0
                 for _ in range(repeat):  # action_repeat: the same action, the rewards summed from 0.0
-                    _step_arm(i, conf, table, fparams, qgroups, dgroups, muscles, directions, dyntype, dynprm, biasprm, actadr,
-                              offsets, actions, t_now, force, obs, reward, truncated, tracking, hand, evaluation,
-                              status)
+                    _step_env(i, batch)
                     if status[i] != OK:
                         break
                     total += reward[i]
@@ -411,15 +347,13 @@ def _work(control, bounds, block, lead, yield_fn, active, conf, table, fparams, 
     spins = 0
     while _load(base + 8 * _DONE) < n:  # at most one arm per other thread is still being stepped
         spins += 1
-        if spins > 64 and yield_fn != 0:
-            _call_int(yield_fn)
+        if spins > 64 and batch.yield_fn != 0:
+            _call_int(batch.yield_fn)
     return _load(base + 8 * _ENDED)
 
 
 @numba.njit(cache=True, nogil=True)
-def _serve(control, bounds, block, seen, polls, yield_fn, active, conf, table, fparams, qgroups, dgroups, muscles,
-           directions, dyntype, dynprm, biasprm, actadr, offsets, actions, t_now, force, obs, reward, truncated,
-           tracking, hand, evaluation, status):
+def _serve(control, bounds, block, seen, polls, batch):
     """A helper thread's steps, without the GIL: wait for a step after step number ``seen``
     (polling the step counter, yielding the core between polls), take its share of it
     (:func:`_work`), and again. Returns the last step it joined once ``polls`` polls found no new
@@ -427,6 +361,7 @@ def _serve(control, bounds, block, seen, polls, yield_fn, active, conf, table, f
     to back find their helpers awake: waking a sleeping thread costs tens of microseconds, more on
     a virtual machine whose idle CPU has halted."""
     base = control.ctypes.data
+    yield_fn = batch.yield_fn
     while True:
         waited = 0
         while _load(base + 8 * _STEP) == seen:
@@ -438,9 +373,7 @@ def _serve(control, bounds, block, seen, polls, yield_fn, active, conf, table, f
             if yield_fn != 0:
                 _call_int(yield_fn)
         seen = _load(base + 8 * _STEP)
-        _work(control, bounds, block, False, yield_fn, active, conf, table, fparams, qgroups, dgroups, muscles,
-              directions, dyntype, dynprm, biasprm, actadr, offsets, actions, t_now, force, obs, reward, truncated,
-              tracking, hand, evaluation, status)
+        _work(control, bounds, block, False, batch)
 
 
 class _Helpers:
@@ -448,18 +381,18 @@ class _Helpers:
     :func:`_work`): each polls for the next step for a while (:func:`_serve`), then sleeps on
     its lock until :meth:`wake`."""
 
-    def __init__(self, count: int, control, bounds, args: tuple, polls: int):
+    def __init__(self, count: int, control, bounds, batch: Batch, polls: int):
         self._stop = False
         self._control = control
         self._go = [threading.Lock() for _ in range(count)]  # held while its thread is to sleep
         for go in self._go:
             go.acquire()
-        self._threads = [threading.Thread(target=self._loop, args=(go, (control, bounds, k + 1), polls, args),
+        self._threads = [threading.Thread(target=self._loop, args=(go, (control, bounds, k + 1), polls, batch),
                                           name=f"ptl_mj-vec-{k + 1}", daemon=True) for k, go in enumerate(self._go)]
         for thread in self._threads:
             thread.start()
 
-    def _loop(self, go, where, polls, args) -> None:
+    def _loop(self, go, where, polls, batch) -> None:
         seen = 0
         while True:
             # hold the lock again, then look once more: a step begun after this look is followed
@@ -469,7 +402,7 @@ class _Helpers:
                 go.acquire()
             if self._stop:
                 return
-            seen = _serve(*where, seen, polls, *args)
+            seen = _serve(*where, seen, polls, batch)
             if seen < 0:
                 return
 
@@ -606,47 +539,31 @@ class ReachVectorEnv(VectorEnv):
                                f"excitation per muscle ({nm})")
         # θ_j as Physics.joint_angles sums them, in order: the joints of each coordinate (the paper
         # arm: the shoulder alone, the elbow's two halves)
-        coordinates = ids
-        width = max(len(a) for a in coordinates.qpos)
-        self._qgroups = np.full((len(coordinates.qpos), width), -1, dtype=np.int64)
-        self._dgroups = np.full_like(self._qgroups, -1)
-        for j, (q, v) in enumerate(zip(coordinates.qpos, coordinates.dof)):
-            self._qgroups[j, :len(q)], self._dgroups[j, :len(v)] = q, v
-        nj = self._qgroups.shape[0]
+        self._qadr, self._dadr = arm_step.coordinate_addresses(physics)
+        nj = self._qadr.shape[0]
         if first.task.start.shape != (nj,):
             raise RuntimeError("the arm's joint angles do not match the task's")
-        step1, step2 = mj_step_addresses()
+        step1, step2 = arm_step.mj_step_addresses()
         warnings = d.warning.number
         two_link = first.link_lengths is not None  # the paper arm: its hand distance in the kernel
         self._hands_in_python = not two_link
         if not two_link and first.reward_name == "hand" and self.action_repeat > 1:
             raise ValueError("reward='hand' with action_repeat > 1 needs a two-link arm (the paper arm's): "
                              "this model's hand is computed outside the compiled step")
-        self._conf = np.zeros(14, dtype=np.int64)
-        self._conf[[_STEPS, _NQ, _NV, _NU, _NA, _NUD, _NWARN, _WSTRIDE, _SYMMETRIC, _REWARD, _STEP1, _STEP2,
-                    _REPEAT, _TWO_LINK]] = (
-            self._steps, m.nq, m.nv, m.nu, m.na, m.nuserdata, warnings.shape[0],
-            warnings.strides[0] // warnings.itemsize, first.symmetric_actions, REWARDS.index(first.reward_name),
-            step1, step2, self.action_repeat, two_link)
-        e = first.task.evaluation
-        v = first.task.execution_noise.v if first.task.execution_noise else 0.0
-        self._fparams = np.array([e.p, e.m, e.k, e.e0, e.kappa, v, *(first.link_lengths if two_link else (0.0, 0.0))],
-                                 dtype=np.float64)
-        directions = first.task.directions
-        self._directions = np.ascontiguousarray(paper_arm_directions() if directions is None else directions,
-                                                dtype=np.float64)
-        self._muscles = np.asarray(ids.muscles, dtype=np.int64)
-        self._model_arrays = (m.actuator_dyntype, m.actuator_dynprm, m.actuator_biasprm, m.actuator_actadr)
+        self._sizes = Sizes(self._steps, m.nq, m.nv, m.nu, m.na, m.nuserdata, warnings.shape[0],
+                            warnings.strides[0] // warnings.itemsize)
+        self._settings = Settings(bool(first.symmetric_actions), REWARDS.index(first.reward_name),
+                                  self.action_repeat, two_link, *(first.link_lengths if two_link else (0.0, 0.0)))
+        self._muscles = arm_step.muscles_record(physics)
+        self._scoring = arm_step.scoring_record(first.task, forces=True)  # the observation holds them
         for env in self.envs[1:]:  # one file, one task: the arrays the kernel shares must agree
-            other = env.physics.model.ptr
-            if not all(np.array_equal(a, b) for a, b in zip(
-                    self._model_arrays, (other.actuator_dyntype, other.actuator_dynprm, other.actuator_biasprm,
-                                         other.actuator_actadr))):
+            other = arm_step.muscles_record(env.physics)
+            if not all(np.array_equal(x, y) for x, y in zip(self._muscles, other)):
                 raise RuntimeError("sub-envs compiled different muscle models")
         self._slices = first.observation_slices
-        self._offsets = np.array([self._slices[k].start for k in _OBS_KEYS], dtype=np.int64)
+        self._layout = arm_step.observation_layout({key: s.stop - s.start for key, s in self._slices.items()})
         n, nobs = self.num_envs, self.single_observation_space.shape[0]
-        self._table = np.zeros((n, _ADDRESSES), dtype=np.int64)
+        self._table = np.zeros(n, dtype=ADDRESSES)
         self._refs: list[tuple] = [()] * n  # the arrays whose addresses the table holds, kept alive
         self._t = np.zeros(n, dtype=np.int64)
         self._force = np.zeros((n, m.nu))
@@ -670,14 +587,13 @@ class ReachVectorEnv(VectorEnv):
         self._bounds = np.array([b * n // self.num_threads for b in range(self.num_threads + 1)], dtype=np.int64)
         self._control = np.zeros(_NEXT + self.num_threads, dtype=np.int64)
         self._control[_NEXT:] = self._bounds[1:]  # nothing to claim until a step begins
-        self._work_args = (_sched_yield_address(), self._active, self._conf, self._table, self._fparams,
-                           self._qgroups, self._dgroups, self._muscles, self._directions, *self._model_arrays,
-                           self._offsets, self._u,
-                           self._t, self._force, self._obs, self._reward, self._truncated, self._tracking,
-                           self._hand, self._evaluation, self._status)
+        self._batch = Batch(_sched_yield_address(), self._active, self._table, self._sizes, self._settings,
+                            self._muscles, self._scoring, self._layout, step1, step2, self._qadr, self._dadr, self._u,
+                            np.zeros((n, nm)), np.zeros((n, nm)), self._t, self._force, self._obs, self._reward,
+                            self._truncated, self._tracking, self._hand, self._evaluation, self._status)
         self._helpers = None
         if self.num_threads > 1:
-            self._helpers = _Helpers(self.num_threads - 1, self._control, self._bounds, self._work_args, HELPER_POLLS)
+            self._helpers = _Helpers(self.num_threads - 1, self._control, self._bounds, self._batch, HELPER_POLLS)
             weakref.finalize(self, self._helpers.stop)
         self._synced = True
 
@@ -692,22 +608,24 @@ class ReachVectorEnv(VectorEnv):
             if a.dtype != np.float64 or not a.flags.c_contiguous:
                 raise RuntimeError("an episode array is not contiguous float64")
         row = self._table[i]
-        row[_MODEL], row[_DATA] = m._address, d._address
-        (row[_QPOS], row[_QVEL], row[_CTRL], row[_ACT], row[_LENGTH], row[_USERDATA], row[_TARGET],
-         row[_TARGET_VELOCITY], row[_THETA], row[_THETA_DOT], row[_BAND_LOW], row[_BAND_HIGH],
-         row[_ACTIONS]) = (a.ctypes.data for a in arrays)
-        row[_WARNING] = d.warning.number.ctypes.data
+        row["model"], row["data"] = m._address, d._address
+        for name, a in zip(("qpos", "qvel", "ctrl", "act", "length", "userdata", "target", "target_velocity", "theta",
+                            "theta_dot", "band_low", "band_high", "actions"), arrays):
+            row[name] = a.ctypes.data
+        row["warning"] = d.warning.number.ctypes.data
         noise = []
-        for col, a in ((_SENSOR, ep.sensor), (_EXECUTION, ep.execution)):
+        for name, a in (("sensor", ep.sensor), ("execution", ep.execution)):
             if a is None:
-                row[col] = 0
+                row[name] = 0
             else:
                 a = np.ascontiguousarray(a, dtype=np.float64)
                 noise.append(a)
-                row[col] = a.ctypes.data
+                row[name] = a.ctypes.data
         self._refs[i] = (env.physics, ep, env.episode_actions, *noise)
         self._force[i] = 0.0
-        tendon_forces_at(*self._model_arrays, d.act, d.actuator_length, self._force[i])
+        mus = self._muscles
+        tendon_forces_at(mus.dyntype, mus.dynprm, mus.biasprm, mus.actadr, d.act, d.actuator_length,
+                         self._force[i])
         self._t[i] = env.task.step_count
         self._d[i] = env.d
 
@@ -919,7 +837,7 @@ class ReachVectorEnv(VectorEnv):
             _begin(self._control, self._bounds)
             if self._helpers is not None:
                 self._helpers.wake()
-            return _work(self._control, self._bounds, 0, True, *self._work_args)
+            return _work(self._control, self._bounds, 0, True, self._batch)
 
     def _hands(self, active) -> None:
         """The hand error (and the "hand" reward) of a model without the paper arm's two-link formula,
@@ -989,7 +907,7 @@ class ReachVectorEnv(VectorEnv):
             self._d[i] = env.d
             if env.needs_reset and not self._started[i]:
                 continue
-            if (not self._started[i] or env.task.episode.theta.ctypes.data != self._table[i, _THETA]
+            if (not self._started[i] or env.task.episode.theta.ctypes.data != self._table["theta"][i]
                     or env.task.step_count != self._t[i]):
                 self._bind(i)
                 self._started[i] = True

@@ -56,6 +56,7 @@ from ptl_mj.suite import kinematics
 from ptl_mj.suite.evaluation import Evaluation, muscle_directions
 from ptl_mj.suite.kinematics import check_in_range  # noqa: F401 (re-exported)
 from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
+from ptl_mj.suite.observation import OBSERVATION_KEYS, observation_sizes  # noqa: F401 (re-exported)
 from ptl_mj.suite.phased import STAIRCASES, PhaseSchedule, geometric_rule, mean_error, precise_trajectory
 
 SUITE = containers.TaggedTasks()
@@ -118,16 +119,6 @@ def episode_steps(duration, timestep: float = TIMESTEP) -> int:
         raise ValueError(f"duration {duration:g} s is T = {steps:,.0f} steps, and an episode that long needs "
                          f"about {resources.format_bytes(needed)} of memory{have}")
     return int(round(steps))
-
-
-OBSERVATION_KEYS = ("joint_angles", "joint_velocities", "target", "target_velocity", "error", "activation",
-                    "excitation", "tendon_force")
-
-
-def observation_sizes(muscles: int, joints: int) -> tuple[tuple[str, int], ...]:
-    """(key, size) of each observation entry for N ``muscles`` and M ``joints``."""
-    return tuple((key, muscles if key in ("activation", "excitation", "tendon_force") else joints)
-                 for key in OBSERVATION_KEYS)
 
 
 class Physics(arm.Physics):
