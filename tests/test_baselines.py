@@ -33,6 +33,7 @@ def without_wall(rows):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
 
 
+@pytest.mark.slow
 def test_ppo_run_writes_the_run_directory_that_figures_and_render_read(tmp_path, capsys):
     code, out = train(tmp_path, "ppo", "--phased")
     assert code == 0
@@ -58,6 +59,7 @@ def test_ppo_run_writes_the_run_directory_that_figures_and_render_read(tmp_path,
     assert stats["frames"] == 2 and (tmp_path / "ppo.mp4").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_same_seed_same_run(tmp_path):
     (a, out_a), (b, out_b) = train(tmp_path, "a"), train(tmp_path, "b")
     assert a == b == 0
@@ -66,6 +68,7 @@ def test_same_seed_same_run(tmp_path):
     np.testing.assert_array_equal(ta["excitation"], tb["excitation"])
 
 
+@pytest.mark.slow
 def test_subproc_envs_give_the_same_run_as_in_process(tmp_path):
     two = ["--set", "envs=2", "--phased"]
     (a, out_a), (b, out_b) = train(tmp_path, "dummy", *two), train(tmp_path, "subproc", *two, "--subproc")
@@ -76,6 +79,7 @@ def test_subproc_envs_give_the_same_run_as_in_process(tmp_path):
     np.testing.assert_array_equal(ta["excitation"], tb["excitation"])
 
 
+@pytest.mark.slow
 def test_a_second_writer_is_refused_and_changes_nothing(tmp_path, capsys):
     out = tmp_path / "run"
     with rundir.RunLock(out):
@@ -88,6 +92,7 @@ def test_a_second_writer_is_refused_and_changes_nothing(tmp_path, capsys):
     assert code == 0 and (out / "evaluation.json").is_file()
 
 
+@pytest.mark.slow
 def test_sac_run_with_action_repeat(tmp_path, capsys):
     code, out = train(tmp_path, "sac", "--set", "action_repeat=5", "--no-noise", algo="sac", steps=250)
     assert code == 0
@@ -102,6 +107,7 @@ def test_sac_run_with_action_repeat(tmp_path, capsys):
     assert groups["sac/reach_stable"]["samples"]["values"] == [250]
 
 
+@pytest.mark.slow
 def test_resume_continues_and_refuses_another_config(tmp_path, capsys):
     code, out = train(tmp_path, "run", steps=128)
     assert code == 0
@@ -120,6 +126,7 @@ def test_resume_continues_and_refuses_another_config(tmp_path, capsys):
     assert code == 2 and "--resume" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_seed_whose_physics_fails_is_one_line_and_the_other_seeds_go_on(tmp_path, capsys, monkeypatch):
     from ptl_mj.physics.actuation import MuscleStateError
 
@@ -139,6 +146,7 @@ def test_a_seed_whose_physics_fails_is_one_line_and_the_other_seeds_go_on(tmp_pa
     assert (tmp_path / "ppo-seed3" / "evaluation.json").is_file() and (tmp_path / "ppo-seed5" / "evaluation.json").is_file()
 
 
+@pytest.mark.slow
 def test_an_evaluation_episode_the_physics_cannot_finish_is_named(finished, tmp_path, capsys, monkeypatch):
     from ptl_mj.gym import ReachEnv
     from ptl_mj.physics.actuation import MuscleStateError
@@ -154,6 +162,7 @@ def test_an_evaluation_episode_the_physics_cannot_finish_is_named(finished, tmp_
     assert {p.name: p.read_bytes() for p in finished.iterdir() if p.is_file()} == before
 
 
+@pytest.mark.slow
 def test_a_linear_schedule_takes_the_learning_rate_to_0_at_the_end_of_the_budget(tmp_path):
     code, out = train(tmp_path, "lin", "--set", "lr_schedule=linear", "--set", "learning_rate=1e-3", steps=128)
     assert code == 0
@@ -183,6 +192,7 @@ def test_bad_settings_are_one_error_line(tmp_path, capsys, args, message):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_evaluate_replays_a_phased_policy_on_the_precise_trajectory(tmp_path, capsys):
     code, out = train(tmp_path, "ppo_phased", "--phased")
     assert code == 0
@@ -225,7 +235,6 @@ from hypothesis import strategies as st  # noqa: E402
 from ptl_mj import files  # noqa: E402
 from ptl_mj.baselines import train as runner  # noqa: E402
 
-pytestmark = pytest.mark.slow  # see tests/conftest.py
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -274,6 +283,7 @@ def finished(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_a_run_holds_no_pickle_and_loads_weights_only(finished):
     names = {p.name for p in finished.iterdir()}
     assert {"policy.pt", "replay_buffer.npz", "config.toml", "metrics.csv", "trajectory.npz",
@@ -286,6 +296,7 @@ def test_a_run_holds_no_pickle_and_loads_weights_only(finished):
         assert all(data[k].dtype.kind in "biuf" for k in data.files)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["policy.pt", "policy.pt in a tensor's place", "replay_buffer.npz",
                                   "model.zip", "vecnormalize.pkl", "replay_buffer.pkl"])
 def test_a_crafted_pickle_in_a_run_directory_runs_no_code(finished, tmp_path, name):
@@ -329,6 +340,7 @@ def test_a_trajectory_holding_objects_is_refused(tmp_path):
     assert not marker.exists()
 
 
+@pytest.mark.slow
 def test_a_missing_or_truncated_file_the_evaluation_needs_is_named(finished, tmp_path):
     import shutil
 
@@ -356,6 +368,7 @@ def test_a_missing_or_truncated_file_the_evaluation_needs_is_named(finished, tmp
     assert code == 2 and "state.json" in one_error_line(err) and "--force" in err
 
 
+@pytest.mark.slow
 def test_derived_files_are_redone_when_the_run_changes(tmp_path):
     out = tmp_path / "run"
     assert quiet(cli.main, *base_argv(out, "ppo", 128, "--phased"))[0] == 0
@@ -370,6 +383,7 @@ def test_derived_files_are_redone_when_the_run_changes(tmp_path):
     assert json.loads((out / "evaluation.json").read_text())["samples"] == 128
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_smaller_budget_than_done_and_changes_nothing(tmp_path):
     out = tmp_path / "run"
     assert quiet(cli.main, *base_argv(out, "ppo", 256))[0] == 0
@@ -407,6 +421,7 @@ def test_a_bad_setting_is_one_line_naming_it_and_creates_nothing(tmp_path, args,
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_full_disk_is_one_line_naming_the_file_and_keeps_the_old_files(tmp_path, monkeypatch):
     out = tmp_path / "run"
     assert quiet(cli.main, *base_argv(out, "ppo", 128))[0] == 0
@@ -444,6 +459,7 @@ def test_a_full_disk_is_one_line_naming_the_file_and_keeps_the_old_files(tmp_pat
         monkeypatch.undo()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", [[], pytest.param(["--subproc"], marks=pytest.mark.slow)], ids=["", "subproc"])
 def test_ctrl_c_exits_130_without_a_traceback_and_the_run_resumes(tmp_path, workers):
     out = tmp_path / "run"
@@ -550,6 +566,7 @@ def names_key(line, key):
 NUMERICAL = ("non-finite", "diverged", "MuJoCo flagged", "Stable-Baselines3 refuses")
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(["ppo", "sac", "dqn"]).flatmap(lambda algo: st.tuples(st.just(algo), drawn(algo))))
 def test_any_setting_trains_cleanly_or_is_one_line_naming_its_key(case):
@@ -577,6 +594,7 @@ def test_any_setting_trains_cleanly_or_is_one_line_naming_its_key(case):
                 assert not list(Path(".").iterdir()), "it wrote files"
 
 
+@pytest.mark.slow
 def test_a_config_files_task_seed_and_name_are_used_or_refused(tmp_path):
     cfg = tmp_path / "b.toml"
     cfg.write_text('name = "mine"\nseed = 7\n[task]\nname = "reach_unstable"\n')
@@ -593,6 +611,7 @@ def test_a_config_files_task_seed_and_name_are_used_or_refused(tmp_path):
         assert code == 2 and key in one_error_line(err) and not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow
 def test_render_and_the_viewer_load_a_baseline_runs_files_without_running_code(finished, tmp_path):
     import torch
 
@@ -610,6 +629,7 @@ def test_render_and_the_viewer_load_a_baseline_runs_files_without_running_code(f
     assert not marker.exists()
 
 
+@pytest.mark.slow
 def test_a_diverged_agent_is_a_failed_run_not_a_traceback(tmp_path):
     out = tmp_path / "run"
     code, _, err = quiet(cli.main, *base_argv(out, "sac", 3000, "--set", "learning_rate=1.0", "--set",
@@ -620,3 +640,33 @@ def test_a_diverged_agent_is_a_failed_run_not_a_traceback(tmp_path):
 
     weights = runner.load_checkpoint(out / "policy.pt")["params"]["policy"]
     assert all(torch.isfinite(w).all() for w in weights.values())  # the last checkpoint saved is a finite one
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+@pytest.mark.parametrize("task", [{"model": "arm26"}, {"model": str(ROOT / "tests" / "data" / "one_joint_three_muscles.xml"),
+                                                       "goal_joint_angles": [0.8]}], ids=["arm26", "own"])
+def test_the_memory_estimate_is_the_real_buffers_size(algo, task):
+    """The baselines' memory estimate on Arm26 and a model of one's own against the buffer SB3 allocates."""
+    from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
+
+    from ptl_mj.gym import ReachEnv
+
+    agent = {"buffer_size": 3000, "action_repeat": 1} if algo == "sac" else {"n_steps": 64, "batch_size": 32}
+    cfg = configs.build(algo, "reach_stable", False, 3000, 0, raw={"task": task, "baselines": agent})
+    env = ReachEnv(duration=0.01, **configs.task_kwargs(cfg))
+    try:
+        assert configs.spaces(cfg) == (env.observation_space.shape[0], env.action_space.shape[0])
+        b = cfg["baselines"]
+        if algo == "sac":
+            buf = ReplayBuffer(b["buffer_size"], env.observation_space, env.action_space, n_envs=b["envs"])
+            arrays = (buf.observations, buf.next_observations, buf.actions, buf.rewards, buf.dones, buf.timeouts)
+        else:
+            buf = RolloutBuffer(b["n_steps"], env.observation_space, env.action_space, n_envs=b["envs"])
+            buf.reset()
+            arrays = (buf.observations, buf.actions, buf.rewards, buf.returns, buf.episode_starts, buf.values,
+                      buf.log_probs, buf.advantages)
+        real = sum(a.nbytes for a in arrays)
+        assert real <= configs.buffer_bytes(cfg) <= 1.25 * real
+        assert configs.memory_needed(cfg) > configs.buffer_bytes(cfg)
+    finally:
+        env.close()

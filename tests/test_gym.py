@@ -18,7 +18,11 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ptl_mj.gym
-from ptl_mj.gym import OBSERVATION_SIZE, OBSERVATION_SLICES
+from ptl_mj.gym import observation_slices
+from ptl_mj.physics import names
+
+OBSERVATION_SLICES = observation_slices(len(names.MUSCLES), len(names.COORDINATES))  # the paper arm's
+OBSERVATION_SIZE = max(s.stop for s in OBSERVATION_SLICES.values())
 
 SHORT = 0.05  # s: 50 steps
 IDS = sorted(ptl_mj.gym.IDS)

@@ -15,6 +15,7 @@ PACKAGE = ROOT / "ptl_mj"
 # Layers, lowest first. A module may import its own subpackage and any lower layer.
 LAYERS = {
     "files": 0, "progress": 0, "rundir": 0, "commands": 0, "provenance": 0, "resources": 0, "typed_config": 0,
+    "libraries": 0,
     "physics": 1,
     "suite": 2,
     "learn": 3, "control": 3,

@@ -4,8 +4,9 @@ directions, exactly eq. 20-21 on the paper arm."""
 import numpy as np
 
 from ptl_mj.physics import load_physics
-from ptl_mj.suite.evaluation import (Evaluation, evaluate, evaluate_directed, muscle_directions,
-                                     paper_arm_directions)
+from ptl_mj.suite.evaluation import Evaluation, evaluate_directed, muscle_directions
+
+PAPER_ARM = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])  # flexors +1, extensors −1, own joint
 
 
 def test_the_paper_arms_directions_are_its_signs_on_its_own_joints():
@@ -14,29 +15,29 @@ def test_the_paper_arms_directions_are_its_signs_on_its_own_joints():
         w = muscle_directions(physics)
     finally:
         physics.free()
-    assert np.array_equal(w, paper_arm_directions())
-    assert np.array_equal(w, [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    assert np.array_equal(w, PAPER_ARM)
 
 
 def test_on_the_paper_arm_the_projection_is_eq_20_21_bit_for_bit():
     """The generalised evaluation against today's formula, compiled both; eq. 20-21 as written to 4 ulp."""
     rng = np.random.default_rng(0)
     params = Evaluation().params
-    w = paper_arm_directions()
+    w = PAPER_ARM
+    e_ref = Evaluation()
     signs, joints = np.array([1.0, -1.0, 1.0, -1.0]), np.array([0, 0, 1, 1])
     for _ in range(2000):
         angle, velocity = rng.normal(0, 0.03, 2), rng.normal(0, 0.3, 2)
         angle[rng.random(2) < 0.1] = 0.0
-        out, ref, old = np.empty((4, 2)), np.empty((4, 2)), np.empty((4, 2))
+        out, old = np.empty((4, 2)), np.empty((4, 2))
         evaluate_directed(angle, velocity, w, params, out)
-        evaluate(angle, velocity, params, ref)
+        ref = e_ref.rewards(angle, velocity, w)
         e = Evaluation()
         for i in range(4):  # eq. 20-21 as written: one joint, one sign per muscle
             err = angle[joints[i]] + e.kappa * velocity[joints[i]]
             g = min(abs(err), e.e0)
             high = e.p * np.exp(e.m * g * g) + e.k
             old[i] = (high, e.p + e.k) if signs[i] * err > 0 else (e.p + e.k, high)
-        assert out.tobytes() == ref.tobytes()  # the compiled kernels: bit for bit
+        assert out.tobytes() == ref.tobytes()  # the compiled kernel and the task's rewards: bit for bit
         # NumPy's exp and the compiled one may differ in the last bit (libm and SIMD differ by machine)
         np.testing.assert_allclose(out, old, rtol=4 * np.finfo(float).eps, atol=0)
 

@@ -43,11 +43,11 @@ def test_region_error_is_zero_inside_the_band_and_the_distance_outside():
         assert (hi - lo > 1e-3).all()  # d = T: the band spans start to goal
         e = env.task.evaluation
         inside = _reward_at(env, (lo + hi) / 2)
-        np.testing.assert_allclose(inside, e.rewards(np.zeros(2), np.zeros(2)))
+        np.testing.assert_allclose(inside, e.rewards(np.zeros(2), np.zeros(2), env.task.directions))
         outside = _reward_at(env, hi + 0.01)
-        np.testing.assert_allclose(outside, e.rewards(np.full(2, -0.01), np.zeros(2)))
+        np.testing.assert_allclose(outside, e.rewards(np.full(2, -0.01), np.zeros(2), env.task.directions))
         below = _reward_at(env, lo - 0.004)
-        np.testing.assert_allclose(below, e.rewards(np.full(2, 0.004), np.zeros(2)))
+        np.testing.assert_allclose(below, e.rewards(np.full(2, 0.004), np.zeros(2), env.task.directions))
     finally:
         env.physics.free()
 
@@ -60,7 +60,7 @@ def test_target_error_signal_is_the_target_minus_the_state():
         env.reset()
         target = env.task.episode.target[1].copy()
         reward = _reward_at(env, target - 0.01)
-        np.testing.assert_allclose(reward, env.task.evaluation.rewards(np.full(2, 0.01), np.zeros(2)))
+        np.testing.assert_allclose(reward, env.task.evaluation.rewards(np.full(2, 0.01), np.zeros(2), env.task.directions))
     finally:
         env.physics.free()
 

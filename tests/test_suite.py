@@ -151,7 +151,7 @@ def test_reward_is_the_evaluation_of_the_true_error():
         t = task._t
         true_error = task.trajectories()["target"][t] - environment.physics.joint_angles()
         true_velocity_error = ts.observation["target_velocity"] - environment.physics.joint_velocities()
-        np.testing.assert_allclose(ts.reward, task.evaluation.rewards(true_error, true_velocity_error))
+        np.testing.assert_allclose(ts.reward, task.evaluation.rewards(true_error, true_velocity_error, task.directions))
         # the observation is noisy, the reward is not
         assert not np.allclose(ts.observation["joint_angles"], environment.physics.joint_angles())
     finally:
@@ -283,15 +283,18 @@ def test_evaluation_increases_with_error_and_saturates():
     assert e.maximum / (1 - 0.9) < 1  # representable by sigmoid Q values at γ = 0.9
 
 
+PAPER_ARM = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]  # the paper arm's muscle directions
+
+
 def test_evaluation_rewards_the_action_that_removes_the_error():
     e = Evaluation(kappa=0.0)
-    r = e.rewards([0.025, -0.02], [0.0, 0.0])  # shoulder behind its target, elbow ahead
+    r = e.rewards([0.025, -0.02], [0.0, 0.0], PAPER_ARM)  # shoulder behind its target, elbow ahead
     # flexors: "increase" when the joint must flex; extensors the reverse
     assert r[0, 0] == pytest.approx(e.value(0.025)) and r[0, 1] == e.minimum
     assert r[1, 1] == pytest.approx(e.value(0.025)) and r[1, 0] == e.minimum
     assert r[2, 1] == pytest.approx(e.value(0.02)) and r[2, 0] == e.minimum
     assert r[3, 0] == pytest.approx(e.value(0.02)) and r[3, 1] == e.minimum
-    velocity = Evaluation(kappa=0.5).rewards([0.0, 0.0], [0.1, 0.0])  # must speed up the shoulder
+    velocity = Evaluation(kappa=0.5).rewards([0.0, 0.0], [0.1, 0.0], PAPER_ARM)  # must speed up the shoulder
     assert velocity[0, 0] > velocity[0, 1]
 
 

@@ -16,7 +16,10 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
 
 import ptl_mj.gym
-from ptl_mj.gym import OBSERVATION_SLICES, vec
+from ptl_mj.gym import observation_slices, vec
+from ptl_mj.physics import names
+
+OBSERVATION_SLICES = observation_slices(len(names.MUSCLES), len(names.COORDINATES))  # the paper arm's
 from ptl_mj.gym.env import ReachEnv
 
 # 40-step reaches that the flexors track well enough for d to shrink (eq. 16-17) between episodes;

@@ -198,23 +198,42 @@ def check(cfg: dict, source: str = "config") -> None:
     _check_memory(cfg, source)
 
 
-def memory_needed(cfg: dict) -> int:
-    """Bytes the agent allocates at least: its networks (weights, gradients, Adam's two moments;
-    PPO: policy and value, SAC: actor, two critics and their targets) and its buffer (PPO's
-    rollout, SAC's and DQN's replay buffer of at most ``steps`` transitions), float32 weights, float64
-    observations (an upper bound: the observation size stands in for the action size too)."""
-    from ptl_mj.gym.env import OBSERVATION_SIZE as n
+def spaces(cfg: dict) -> tuple[int, int]:
+    """(observation size, action size) of the config's model: its N muscles and M joints in the
+    observation's entries (:func:`ptl_mj.suite.observation.observation_sizes`), N excitations."""
+    from ptl_mj.learn.config import model_shape
+    from ptl_mj.suite.observation import observation_sizes
 
+    muscles, joints = model_shape(cfg["task"].get("model", "arm"))
+    return sum(size for _, size in observation_sizes(muscles, joints)), muscles
+
+
+def buffer_bytes(cfg: dict) -> int:
+    """Bytes of the agent's buffer, every entry counted as float64 (an upper bound: SB3 keeps
+    actions, rewards and flags as float32): PPO's rollout (observation, action and 6 numbers per
+    step and arm), SAC's and DQN's replay buffer of at most ``steps`` transitions (observation,
+    next observation, action and 3 numbers each)."""
     b = cfg["baselines"]
-    widths = [n, *b["net"], n]
-    params = sum(a * c + c for a, c in zip(widths, widths[1:]))
-    networks = {"ppo": 2, "sac": 5, "dqn": 2}[b["algo"]]  # DQN: the Q-network and its target
-    total = networks * params * 4 * 4
+    n_obs, n_act = spaces(cfg)
     if b["algo"] == "ppo":
-        total += b["n_steps"] * b["envs"] * (2 * n + 8) * 8
-    else:
-        transitions = min(b["buffer_size"], max(1, cfg["steps"] // b["action_repeat"]))
-        total += transitions * (3 * n + 4) * 8 + b["batch_size"] * (3 * n + 4) * 8 * 4
+        return b["n_steps"] * b["envs"] * (n_obs + n_act + 6) * 8
+    transitions = min(b["buffer_size"], max(1, cfg["steps"] // b["action_repeat"]))
+    return transitions * (2 * n_obs + n_act + 3) * 8
+
+
+def memory_needed(cfg: dict) -> int:
+    """Bytes the agent allocates at least: its networks (float32 weights, gradients, Adam's two
+    moments; PPO: policy and value, SAC: actor, two critics and their targets, DQN: the Q-network
+    and its target; each as wide as the observation at both ends, an upper bound), its buffer
+    (:func:`buffer_bytes`) and four batches of a replay buffer's transitions."""
+    b = cfg["baselines"]
+    n_obs, n_act = spaces(cfg)
+    widths = [n_obs + n_act, *b["net"], max(n_obs, n_act)]
+    params = sum(a * c + c for a, c in zip(widths, widths[1:]))
+    networks = {"ppo": 2, "sac": 5, "dqn": 2}[b["algo"]]
+    total = networks * params * 4 * 4 + buffer_bytes(cfg)
+    if b["algo"] != "ppo":
+        total += b["batch_size"] * (2 * n_obs + n_act + 3) * 8 * 4
     return int(total)
 
 

@@ -46,7 +46,7 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 
-from ptl_mj import provenance, rundir
+from ptl_mj import libraries, provenance, rundir
 from ptl_mj.baselines import config as configs
 from ptl_mj.files import OutputError, atomic_write, read_text, write_json
 from ptl_mj.gym import ReachEnv
@@ -206,9 +206,9 @@ def save_checkpoint(path, model, vec, rows, d, wall_s: float) -> Path:
     if isinstance(vec, VecNormalize):
         normalizer = {f"{which}_{key}": _tensor(getattr(getattr(vec, f"{which}_rms"), key))
                       for which in ("obs", "ret") for key in ("mean", "var", "count")}
-    variables = {name: getattr(model, name).detach().clone() for name in model._get_torch_save_params()[1]}
+    variables = {name: getattr(model, name).detach().clone() for name in libraries.sb3_saved_tensors(model)}
     state = {"format": FORMAT, "algo": model.__class__.__name__.lower(), "timesteps": int(model.num_timesteps),
-             "n_updates": int(getattr(model, "_n_updates", 0)), "n_calls": int(getattr(model, "_n_calls", 0)),
+             **libraries.sb3_counters(model),
              "params": model.get_parameters(),
              "variables": variables, "normalizer": normalizer, "rows": [dict(r) for r in rows],
              "d": [int(x) for x in d], "wall_s": float(wall_s)}
@@ -276,9 +276,8 @@ def restore(model, vec, state: dict, path) -> None:
     except (ValueError, RuntimeError, KeyError, TypeError, AttributeError) as err:
         raise RunError(f"{path} does not match the run's config.toml ({err})") from None
     model.num_timesteps = state["timesteps"]
-    model._n_updates = int(state["n_updates"])
-    if hasattr(model, "_n_calls"):  # DQN: its target network's update count (checkpoints before it: 0)
-        model._n_calls = int(state.get("n_calls", 0))
+    # DQN's target network's update count: checkpoints before it was saved hold none (0)
+    libraries.set_sb3_counters(model, state["n_updates"], state.get("n_calls", 0))
 
 
 def save_buffer(path, model) -> Path:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from ptl_mj.gym.env import OBSERVATION_SIZE, OBSERVATION_SLICES, REWARDS, ReachEnv
+from ptl_mj.gym.env import REWARDS, ReachEnv, observation_slices
 
 IDS = {"ptl_mj/ReachStable-v0": "reach_stable", "ptl_mj/ReachUnstable-v0": "reach_unstable"}
 
@@ -37,4 +37,4 @@ for _id, _task in ARM26_IDS.items():
         register(id=_id, entry_point="ptl_mj.gym.env:ReachEnv", vector_entry_point="ptl_mj.gym.vec:ReachVectorEnv",
                  kwargs={"task": _task, "model": "arm26"})
 
-__all__ = ["ARM26_IDS", "IDS", "OBSERVATION_SIZE", "OBSERVATION_SLICES", "REWARDS", "ReachEnv"]
+__all__ = ["ARM26_IDS", "IDS", "REWARDS", "ReachEnv", "observation_slices"]

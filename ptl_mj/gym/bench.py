@@ -20,7 +20,12 @@ import numpy as np
 import ptl_mj.gym  # noqa: F401  (registers the ids)
 from ptl_mj import suite
 
-ACTION = np.array([0.3, 0.1, 0.2, 0.1])
+_EXCITATIONS = (0.3, 0.1, 0.2, 0.1)  # cycled over the model's muscles (action())
+
+
+def action(muscles: int) -> np.ndarray:
+    """The benchmark's constant excitations for N ``muscles``: :data:`_EXCITATIONS` repeated to N."""
+    return np.resize(np.array(_EXCITATIONS), muscles)
 
 
 def _time(step, steps: int) -> float:
@@ -39,7 +44,8 @@ def bench_gym(steps: int = 5000, repeats: int = 5, reward: str = "tracking") -> 
     genv = gymnasium.make("ptl_mj/ReachStable-v0", reward=reward, **kwargs)
     denv = suite.load("ptl_arm", "reach_stable", task_kwargs=kwargs)
     model, data = denv.physics.model.ptr, denv.physics.data.ptr
-    action32 = ACTION.astype(np.float32)
+    excitation = action(denv.task.muscles)
+    action32 = excitation.astype(np.float32)
     try:
         timings = {"gym": [], "dm_control": [], "mj_step": []}
         for r in range(repeats + 1):  # the first round warms up (JIT, caches) and is not kept
@@ -47,9 +53,9 @@ def bench_gym(steps: int = 5000, repeats: int = 5, reward: str = "tracking") -> 
             genv.reset(seed=0)
             gym_rate = _time(lambda: genv.step(action32), n)
             denv.reset()
-            dm_rate = _time(lambda: denv.step(ACTION), n)
+            dm_rate = _time(lambda: denv.step(excitation), n)
             denv.reset()
-            data.ctrl[:] = ACTION
+            data.ctrl[denv.physics.model_ids.muscles] = excitation
             mj_rate = _time(lambda: mujoco.mj_step(model, data), n)
             if r == 0:
                 continue
@@ -132,7 +138,7 @@ def bench_vec(envs=VEC_ENVS, arm_steps: int = 16_000, repeats: int = 3, max_proc
 
     def single_rate() -> float:
         single.reset(seed=0)
-        a = ACTION.astype(np.float32)
+        a = action(bare_env.task.muscles).astype(np.float32)
         n = min(arm_steps, 5000)
         return _time(lambda: single.step(a), n)
 

@@ -21,7 +21,6 @@ import numpy as np
 from gymnasium import spaces
 
 from ptl_mj import suite
-from ptl_mj.physics import names
 from ptl_mj.suite import kinematics, ptl_arm
 from ptl_mj.suite.ptl_arm import TaskArgumentError
 
@@ -45,9 +44,6 @@ def observation_slices(muscles: int, joints: int) -> dict[str, slice]:
     return out
 
 
-_PAPER_ARM = (len(names.MUSCLES), len(names.COORDINATES))  # the paper arm's muscles and joints: the constants below
-OBSERVATION_SLICES = observation_slices(*_PAPER_ARM)  # the paper arm's; ReachEnv.observation_slices any model's
-OBSERVATION_SIZE = max(s.stop for s in OBSERVATION_SLICES.values())
 _RENDERING = weakref.WeakSet()  # environments holding a GL renderer, closed at exit (see _close_renderers)
 
 
@@ -133,7 +129,7 @@ class ReachEnv(gymnasium.Env):
     ## Observation Space
 
     ``Box(low, high, (22,), float64)``, the task's observation (``ptl_mj.suite.ptl_arm``) flattened
-    in this order (:data:`OBSERVATION_SLICES` names the slices). Angles and velocities carry sensor
+    in this order (:attr:`ReachEnv.observation_slices` names the slices). Angles and velocities carry sensor
     noise (eq. 28-29) when ``sensor_noise`` is on; the reward never does.
 
     | Num   | Observation                                        | Min  | Max | Unit  |

@@ -18,6 +18,7 @@ import os
 
 from dm_control.rl import control
 
+from ptl_mj import libraries
 from ptl_mj.suite import arm26, model_arm, ptl_arm
 
 _DOMAINS = {"ptl_arm": ptl_arm, "arm26": arm26}
@@ -70,16 +71,8 @@ def register() -> None:
     dm_control has no public registration API: its ``load`` looks domains up in the private
     dict ``dm_control.suite._DOMAINS`` (name → module with a ``SUITE``), and its task lists
     are the module constants ``ALL_TASKS`` and ``TASKS_BY_DOMAIN``. This adds our modules to
-    that dict and our pairs to those constants. It relies on dm_control 1.0's internals; if
-    they change, it raises ``RuntimeError`` rather than half-registering.
+    that dict and our pairs to those constants, through :func:`ptl_mj.libraries.add_dm_control_domains`
+    (the one module that reaches into libraries; if dm_control's internals change, it raises
+    ``RuntimeError`` rather than half-registering).
     """
-    from dm_control import suite as dm_suite
-
-    if not isinstance(getattr(dm_suite, "_DOMAINS", None), dict):
-        raise RuntimeError("this dm_control has no suite._DOMAINS dict; ptl_mj.suite.register() "
-                           "cannot add domains to it (use ptl_mj.suite.load instead)")
-    dm_suite._DOMAINS.update(_DOMAINS)
-    dm_suite.ALL_TASKS = tuple(dict.fromkeys(tuple(dm_suite.ALL_TASKS) + ALL_TASKS))
-    by_domain = dict(getattr(dm_suite, "TASKS_BY_DOMAIN", {}))
-    by_domain.update(TASKS_BY_DOMAIN)
-    dm_suite.TASKS_BY_DOMAIN = by_domain
+    libraries.add_dm_control_domains(_DOMAINS, ALL_TASKS, TASKS_BY_DOMAIN)

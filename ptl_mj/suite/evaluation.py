@@ -57,17 +57,6 @@ def muscle_directions(physics, posture=None) -> np.ndarray:
     return r / norm[:, None]
 
 
-def paper_arm_directions() -> np.ndarray:
-    """The paper arm's (4, 2) directions: σ_i on joint j(i) (flexors +1, extensors −1), as
-    :func:`muscle_directions` finds them on ``models/arm.xml`` (tested)."""
-    return _PAPER_ARM.copy()
-
-
-# The paper arm's directions, for :func:`evaluate` (the kernel that callers written for the paper
-# arm use, without a directions argument). Every other caller passes the model's own.
-_PAPER_ARM = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
-
-
 @dataclasses.dataclass(frozen=True)
 class Evaluation:
     """Parameters of eq. 20-21 and the velocity weight κ.
@@ -115,10 +104,10 @@ class Evaluation:
         """(p, m, k, e0, κ) for :func:`evaluate` (built once: :meth:`rewards` runs every step)."""
         return np.array([self.p, self.m, self.k, self.e0, self.kappa])
 
-    def rewards(self, angle_error, velocity_error, directions=None) -> np.ndarray:
+    def rewards(self, angle_error, velocity_error, directions) -> np.ndarray:
         """E_{i,a}, shape (N, 2): rows muscles, columns ("increase", "decrease"); ``directions`` the
-        (N, M) :func:`muscle_directions` (None: the paper arm's)."""
-        w = _PAPER_ARM if directions is None else np.asarray(directions, float)
+        (N, M) :func:`muscle_directions`."""
+        w = np.asarray(directions, float)
         out = np.empty((w.shape[0], 2))
         evaluate_directed(np.asarray(angle_error, float), np.asarray(velocity_error, float), w, self.params, out)
         return out
@@ -143,9 +132,3 @@ def evaluate_directed(angle_error, velocity_error, directions, params, out):
             out[i, 0], out[i, 1] = high, low
         else:
             out[i, 0], out[i, 1] = low, high
-
-
-@numba.njit(cache=True, nogil=True)
-def evaluate(angle_error, velocity_error, params, out):
-    """:func:`evaluate_directed` with the paper arm's directions, ``out`` (4, 2)."""
-    evaluate_directed(angle_error, velocity_error, _PAPER_ARM, params, out)

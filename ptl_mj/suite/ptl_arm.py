@@ -478,10 +478,10 @@ class Reach(base.Task):
 
     def __init__(self, *, start, goal, duration, timestep, phased, initial_d, phase_rule, sensor_noise,
                  execution_noise, evaluation, staircase, progress_error, error_signal, sensor_count, random,
-                 directions=None):
+                 directions):
         """Every argument as :func:`reach_stable`'s (whose signature holds the defaults), with ``start``
         and ``goal`` in rad, ``timestep`` in s, ``evaluation`` an :class:`Evaluation` and ``directions``
-        the model's (N, M) :func:`~ptl_mj.suite.evaluation.muscle_directions` (None: the paper arm's).
+        the model's (N, M) :func:`~ptl_mj.suite.evaluation.muscle_directions`.
 
         The open readings (docs/method.md#readings), the literal one the default:
 
@@ -513,9 +513,7 @@ class Reach(base.Task):
         self.start = np.asarray(start, float)
         self.goal = np.asarray(goal, float)
         self.evaluation = evaluation
-        from ptl_mj.suite.evaluation import paper_arm_directions
-
-        self.directions = np.array(paper_arm_directions() if directions is None else directions, float)
+        self.directions = np.array(directions, float)
         self.muscles, self.joints = self.directions.shape
         if self.start.shape != (self.joints,) or self.goal.shape != (self.joints,):
             raise ValueError(f"start and goal need {self.joints} joint angles, got {self.start.shape}, "

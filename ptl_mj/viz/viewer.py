@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ptl_mj import libraries
+
 DOMAIN = "ptl_arm"
 NO_DISPLAY = ("no display: the viewer opens a window and needs an X display (DISPLAY is unset); "
               "run it under Xvfb, e.g. xvfb-run -a python -m ptl_mj.viewer --task reach_stable")
@@ -162,23 +164,17 @@ def launch(environment_loader, policy, title: str, initial_view=None, paused: bo
     ``MjvCamera``, e.g. :func:`side_view`) and the simulation running unless ``paused``.
 
     Returns when the window is closed. Both settings reach into dm_control's private viewer
-    attributes; if those are missing the viewer still opens, with dm_control's defaults
+    attributes (:func:`ptl_mj.libraries.viewer_application`); if those are missing the viewer still opens, with dm_control's defaults
     (paused, the camera zoomed to the whole scene).
     """
-    from dm_control.viewer import application
+    pending = [initial_view]
 
-    class Application(application.Application):
-        def _perform_deferred_reload(self, params):  # dm_control (re)builds its camera here
-            super()._perform_deferred_reload(params)
-            nonlocal initial_view
-            camera = getattr(getattr(self, "_viewer", None), "camera", None)
-            if initial_view is not None and camera is not None:
-                camera.settings, initial_view = initial_view, None  # once: reloads keep the user's view
+    def on_reload(viewer):  # dm_control (re)builds its camera here
+        camera = getattr(viewer, "camera", None)
+        if pending[0] is not None and camera is not None:
+            camera.settings, pending[0] = pending[0], None  # once: reloads keep the user's view
 
-    app = Application(title=title, width=width, height=height)
-    pause = getattr(app, "_pause_subject", None)
-    if pause is not None and hasattr(pause, "toggle") and pause.value != paused:
-        pause.toggle()
+    app = libraries.viewer_application(on_reload, paused, title=title, width=width, height=height)
     app.launch(environment_loader=environment_loader, policy=policy)
 
 
