@@ -75,6 +75,46 @@ def holds_run(out) -> bool:
     return out.is_dir() and any(p.name != LOCK and not p.name.startswith(TEMP_PREFIX) for p in out.iterdir())
 
 
+# -- the protocol every training command keeps (ptl_mj.learn.train, ptl_mj.baselines.train)
+
+def check_out(out, resume: bool, force: bool) -> None:
+    """The first checks of a run directory ``out``: ``--resume`` and ``--force`` exclude each other,
+    and ``out`` is a directory or does not exist yet; else a :class:`RunError`."""
+    if resume and force:
+        raise RunError("--resume and --force exclude each other")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise RunError(f"--out {out} exists and is not a directory")
+
+
+def refuse_overwrite(out) -> None:
+    """A :class:`RunError` where ``out`` already holds a run (a new one needs ``--resume`` or ``--force``)."""
+    if holds_run(out):
+        raise RunError(f"{out} already holds a run; pass --resume to continue it or --force to overwrite it")
+
+
+def config_changes(saved: dict, cfg: dict, budget: str) -> list[str]:
+    """Keys (``table.key`` inside a table) whose values differ between two resolved configs,
+    ignoring ``budget`` (the run's length, which a resumed run may extend)."""
+    out = []
+    for key in sorted(set(saved) | set(cfg)):
+        if key == budget:
+            continue
+        va, vb = saved.get(key), cfg.get(key)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += [f"{key}.{k}" for k in sorted(set(va) | set(vb)) if va.get(k) != vb.get(k)]
+        elif va != vb:
+            out.append(key)
+    return out
+
+
+def check_same_run(out, saved: dict, cfg: dict, budget: str) -> None:
+    """A :class:`RunError` where the config saved in ``out`` is another run's than ``cfg`` (:func:`config_changes`)."""
+    differ = config_changes(saved, cfg, budget)
+    if differ:
+        raise RunError(f"cannot resume {out}: its config differs in {', '.join(differ)}")
+
+
 # -- one writer per run directory
 
 class RunLock:

@@ -2,18 +2,16 @@
 (tests/data/one_joint_three_muscles.xml: one joint, three muscles) are loaded, given tasks, trained
 (the compiled episode step for step as ``env.step``) and rendered; bad models are refused by name."""
 
-import copy
 import os
 import re
 from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from ptl_mj import suite
 from ptl_mj.learn import config as configs
-from ptl_mj.learn import learner, train
+from ptl_mj.learn import train
 from ptl_mj.physics import load_physics
 from ptl_mj.rundir import load_trajectory
 from ptl_mj.suite.rollout import record_episode
@@ -84,33 +82,6 @@ def test_an_arm26_hand_goal_is_solved_and_reached_in_joint_space():
         np.testing.assert_allclose(env.physics.hand_at(env.task.goal), hand, atol=1e-6)
     finally:
         env.physics.free()
-
-
-@pytest.mark.parametrize("model", ["arm26", str(OWN)])
-def test_compiled_episode_is_step_for_step_env_step(model):
-    cfg = small(model)
-    fast, slow = learner.Learner(cfg), learner.Learner(cfg)
-    try:
-        _, fast_traj = fast.iteration(record=True)
-        env, update, scales = slow.env, slow.update, slow.scales
-        ts = env.reset()
-        state = lambda o: learner.state_vector(o["joint_angles"], o["joint_velocities"], o["target"],
-                                               o["target_velocity"], scales)
-        s = state(ts.observation)
-        u = update.excitation(update.q(s))
-        while not ts.last():
-            ts = env.step(u)
-            s1 = state(ts.observation)
-            update.step(s, s1, ts.reward)
-            u, s = update.excitation(update.q_next), s1
-        np.testing.assert_array_equal(slow.task.trajectories()["actual"], fast_traj["theta"])
-        for a, b in zip(fast.net.parameters(), slow.net.parameters()):
-            assert torch.equal(a, b)
-        n, m = len(slow.physics.muscle_names()), len(slow.physics.joint_names())
-        assert fast.net.config.outputs == 2 * n and fast.net.config.inputs == 4 * m
-    finally:
-        fast.close()
-        slow.close()
 
 
 @pytest.mark.parametrize("model", ["arm26", str(OWN)])

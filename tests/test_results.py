@@ -6,22 +6,11 @@ have been written on another CPU or with other versions, where floating point di
 last bits (SIMD dispatch in numpy, torch and libm, numba's code for the host CPU), so these
 tests compare the first iterations of a rerun with a tolerance derived from measurement.
 
-Measured: the largest relative difference over the metric columns (``wall_s`` aside) between
-two builds of ``ptl_noise`` seed 0 — ``results/paper`` as first committed (versions not
-recorded) and a run under the lock on a 2-core Zen 2 EPYC (``tests/data/cross_machine/``) — by
-iteration: 2.1e-13 at 1, 1.0e-13 at 3, 1.3e-13 at 20, 5e-13 at 50, 8e-12 at 100, 2e-11 at 200,
-2e-10 at 250, 1.6e-6 at 300, 8e-2 at 350, 0.2 at 500: the learner amplifies a last-bit
-difference by about 10× per 20 iterations once d has settled, so after ~300 iterations only
-statistics over seeds reproduce. ``qnet`` seed 0 differs by at most 1.4e-13 in its first 3.
-
-So the bound for the first iterations is :data:`ptl_mj.learn.verify.RELATIVE` = 1e-9 (its one home): over 4
-orders of magnitude above what another build gives there, while a changed behaviour exceeds it
-by 5 orders or more (:func:`test_a_changed_behaviour_exceeds_the_bound` checks each of
-:data:`CHANGES`: η, γ, the initial output scale, the phase rule, a noise amplitude changed by
-1 % or less, and eq. 13's ceiling read as a floor. Measured on this project's machine: the
-smallest, the initial output scale, moves them by 1.2e-3 (10⁶ × the bound); η 4.5e-2, γ 9.3e-2,
-sensor noise 1.6e-3, execution noise 8.4e-3, the floor 79; the phase rule changes d). The rows are the iteration-by-iteration metrics; ``d`` (an
-integer) must be equal.
+The bound for the first iterations is :data:`ptl_mj.learn.verify.RELATIVE` = 1e-9 (its one home):
+orders of magnitude above what another build gives there (the measured cross-build differences,
+``tests/data/cross_machine/``, are in docs/reproducibility.md), while a changed behaviour exceeds
+it by 5 orders or more (:func:`test_a_changed_behaviour_exceeds_the_bound` checks each of
+:data:`CHANGES`). The rows are the iteration-by-iteration metrics; ``d`` (an integer) must be equal.
 """
 
 import csv
@@ -62,22 +51,29 @@ def rerun(name: str, tmp_path, **changes) -> list[dict]:
     return rundir.read_metrics(tmp_path / name)
 
 
+@pytest.fixture(scope="module")
+def reruns(tmp_path_factory):
+    """The first iterations of ``qnet`` and ``ptl_noise`` seed 0 retrained by the code under test (once)."""
+    out = tmp_path_factory.mktemp("reruns")
+    return {name: rerun(name, out) for name in ("qnet", "ptl_noise")}
+
+
 @pytest.mark.parametrize("name", ["qnet", "ptl_noise"])
-def test_first_iterations_match_results_paper(name, tmp_path):
+def test_first_iterations_match_results_paper(name, reruns):
     """A rerun of the first iterations lies within the measured cross-build bound of the committed run."""
     committed = rundir.read_metrics(ROOT / "results" / "paper" / f"{name}-seed0")[:ITERATIONS]
-    diff = relative_difference(rerun(name, tmp_path), committed)
+    diff = relative_difference(reruns[name], committed)
     assert diff <= RELATIVE, f"{name}: relative difference {diff:.2e} from results/paper exceeds {RELATIVE:.0e}"
 
 
 @pytest.mark.parametrize("name", ["qnet", "ptl_noise"])
 @pytest.mark.parametrize("build", ["another-machine", "earlier-versions"])
-def test_other_builds_measured_rows_pass_the_bound(name, build):
-    """The measured rows of other builds (another CPU; earlier versions) agree with the committed
-    run within the bound — the cross-machine case as it can be checked here."""
-    committed = rundir.read_metrics(ROOT / "results" / "paper" / f"{name}-seed0")[:ITERATIONS]
+def test_other_builds_measured_rows_pass_the_bound(name, build, reruns):
+    """The measured rows of other builds (another CPU; earlier versions) agree within the bound
+    with the rows this code retrains — the cross-machine case as it can be checked here, and one
+    that fails when the learner's output changes."""
     other = read_rows(DATA / f"{name}-seed0-first3-{build}.csv", ITERATIONS)
-    assert relative_difference(other, committed) <= RELATIVE
+    assert relative_difference(other, reruns[name]) <= RELATIVE
 
 
 CHANGES = {  # a changed default or equation, each small: what the bound must catch

@@ -171,10 +171,27 @@ def test_conventional_td_step_moves_only_the_taken_actions():
 READINGS = {"error_signal": "region", "staircase": "floor", "sensor_count": "raw", "progress_error": "precise"}
 
 
-@pytest.mark.parametrize("target_velocity_scale, readings", [(0.0, {}), (0.2, {}), (0.0, READINGS)])
-def test_fast_loop_is_step_for_step_identical_to_env_step(target_velocity_scale, readings):
-    cfg = small(duration=0.1, state={"target_velocity_scale": target_velocity_scale},
-                task={"initial_d": 50, **readings})
+OWN = Path(__file__).resolve().parent / "data" / "one_joint_three_muscles.xml"  # an arm of one's own
+
+
+def on_model(model, **task):
+    """A short run on ``model`` (Arm26 or the own arm) with its task defaults."""
+    raw = {"method": "ptl_noise", "model": model, "iterations": 2,
+           "task": {"name": "reach_stable", "duration": 0.1, "initial_d": 20, **task}}
+    return configs.validate(raw, name="small")
+
+
+@pytest.mark.parametrize("cfg", [
+    pytest.param(lambda: small(duration=0.1, task={"initial_d": 50}), id="arm"),
+    pytest.param(lambda: small(duration=0.1, state={"target_velocity_scale": 0.2}, task={"initial_d": 50}),
+                 id="arm-target-velocity"),
+    pytest.param(lambda: small(duration=0.1, task={"initial_d": 50, **READINGS}), id="arm-readings"),
+    pytest.param(lambda: on_model("arm26"), id="arm26"),
+    pytest.param(lambda: on_model(str(OWN), goal_joint_angles=[0.8]), id="own"),
+])
+def test_fast_loop_is_step_for_step_identical_to_env_step(cfg):
+    """The compiled episode against the Python loop through dm_control's ``env.step``, on every kind of model."""
+    cfg = cfg()
     fast = learner.Learner(cfg)
     slow = learner.Learner(cfg)
     try:
@@ -196,8 +213,11 @@ def test_fast_loop_is_step_for_step_identical_to_env_step(target_velocity_scale,
         slow_metrics = slow.task.episode_metrics()
         for key in ("allowed_error", "actual_error", "mean_hand_error_cm", "next_d"):
             assert slow_metrics[key] == fast_metrics[key], key
+        n, m = len(slow.physics.muscle_names()), len(slow.physics.joint_names())
+        assert fast.net.config.outputs == 2 * n and fast.net.config.inputs == len(scales) in (4 * m, 5 * m)
     finally:
         fast.close()
+        slow.close()
         slow.close()
 
 

@@ -321,20 +321,6 @@ def load_buffer(path, model) -> None:
 
 # -- the run directory
 
-def _differ(a: dict, b: dict) -> list[str]:
-    """Keys whose values differ between two resolved configs, ignoring ``steps`` (a run may be extended)."""
-    out = []
-    for key in sorted(set(a) | set(b)):
-        va, vb = a.get(key), b.get(key)
-        if key == "steps":
-            continue
-        if isinstance(va, dict) and isinstance(vb, dict):
-            out += [f"{key}.{k}" for k in sorted(set(va) | set(vb)) if va.get(k) != vb.get(k)]
-        elif va != vb:
-            out.append(key)
-    return out
-
-
 def derived(out) -> list[Path]:
     """The files that describe a run's result (``evaluation.json``, ``evaluation_d*.json``): removed
     or redone whenever the run changes."""
@@ -352,18 +338,13 @@ def _legacy_error(out: Path) -> RunError | None:
 def prepare_run(out: Path, cfg: dict, resume: bool, force: bool) -> dict | None:
     """Check the run directory before any work, changing nothing; returns the checkpoint to
     resume from (:func:`load_checkpoint`), if any."""
-    if resume and force:
-        raise RunError("--resume and --force exclude each other")
-    if out.exists() and not out.is_dir():
-        raise RunError(f"--out {out} exists and is not a directory")
+    rundir.check_out(out, resume, force)
     state = None
     if resume:
         if not (out / CONFIG).is_file():
             raise RunError(f"nothing to resume: {out} holds no {CONFIG}")
         saved = configs.loads(read_text(out / CONFIG), str(out / CONFIG))
-        differ = _differ(saved, cfg)
-        if differ:
-            raise RunError(f"cannot resume {out}: its config differs in {', '.join(differ)}")
+        rundir.check_same_run(out, saved, cfg, budget="steps")
         if (out / CHECKPOINT).is_file():
             state = load_checkpoint(out / CHECKPOINT)
             done = state["timesteps"] * cfg["baselines"]["action_repeat"]
@@ -379,8 +360,8 @@ def prepare_run(out: Path, cfg: dict, resume: bool, force: bool) -> dict | None:
             if (out / METRICS).is_file() and rundir.read_metrics(out / METRICS):
                 raise RunError(f"cannot resume {out}: {out / METRICS} holds results but there is no "
                                f"{CHECKPOINT}; use --force to train it anew")
-    elif rundir.holds_run(out) and not force:
-        raise RunError(f"{out} already holds a run; pass --resume to continue it or --force to overwrite it")
+    elif not force:
+        rundir.refuse_overwrite(out)
     return state
 
 

@@ -29,20 +29,6 @@ from ptl_mj.progress import Progress
 from ptl_mj.rundir import CHECKPOINT, COLUMNS, CONFIG, LOCK, METRICS, TRAJECTORY, RunError
 
 
-def _same_run(a: dict, b: dict) -> list[str]:
-    """Keys whose values differ between two resolved configs, ignoring K (a run may be extended)."""
-    out = []
-    for key in sorted(set(a) | set(b)):
-        if key == "iterations":
-            continue
-        va, vb = a.get(key), b.get(key)
-        if isinstance(va, dict) and isinstance(vb, dict):
-            out += [f"{key}.{k}" for k in sorted(set(va) | set(vb)) if va.get(k) != vb.get(k)]
-        elif va != vb:
-            out.append(key)
-    return out
-
-
 def prepare_run(out: Path, cfg: dict, resume: bool, force: bool, dry_run: bool = False) -> dict | None:
     """Check the run directory before any work; returns the checkpoint to resume from, if any
     (:func:`ptl_mj.learn.learner.load_checkpoint`), else None (start at iteration 1).
@@ -50,18 +36,15 @@ def prepare_run(out: Path, cfg: dict, resume: bool, force: bool, dry_run: bool =
     Every refusal is a :class:`RunError` and changes nothing. ``dry_run``: only check, create
     nothing, and refuse a directory another process is writing (an experiment checks all its runs
     before starting any); without it the caller holds the directory's :class:`~ptl_mj.rundir.RunLock`."""
-    if resume and force:
-        raise RunError("--resume and --force exclude each other")
+    rundir.check_out(out, resume, force)
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise RunError(f"--out {out} exists and is not a directory")
     if dry_run:
         rundir.RunLock.check(out)
     ckpt = None
     if resume:
         ckpt = _resume_point(out, cfg)
-    elif rundir.holds_run(out) and not force:
-        raise RunError(f"{out} already holds a run; pass --resume to continue it or --force to overwrite it")
+    elif not force:
+        rundir.refuse_overwrite(out)
     if dry_run:
         parent = out
         while not parent.exists():
@@ -85,9 +68,7 @@ def _resume_point(out: Path, cfg: dict) -> dict | None:
         saved = configs.loads(files.read_text(out / CONFIG), source=str(out / CONFIG))
     except (files.InputError, configs.ConfigError) as err:
         raise RunError(f"cannot resume {out}: {err}") from None
-    differ = _same_run(saved, cfg)
-    if differ:
-        raise RunError(f"cannot resume {out}: its config differs in {', '.join(differ)}")
+    rundir.check_same_run(out, saved, cfg, budget="iterations")
     if not (out / CHECKPOINT).is_file():
         done = _rows_in(out / METRICS)
         if done or (out / TRAJECTORY).exists():
@@ -96,7 +77,7 @@ def _resume_point(out: Path, cfg: dict) -> dict | None:
                            "(its files are replaced) or choose another --out")
         return None  # stopped before its first iteration completed: start at iteration 1
     ckpt = load_checkpoint(out / CHECKPOINT)
-    differ = _same_run(ckpt["config"], cfg)
+    differ = rundir.config_changes(ckpt["config"], cfg, budget="iterations")
     if differ:
         raise RunError(f"checkpoint {out / CHECKPOINT} does not match the config ({', '.join(differ)})")
     if ckpt["iteration"] > cfg["iterations"]:

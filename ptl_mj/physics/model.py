@@ -207,6 +207,19 @@ class ModelIds:
                    dof=tuple(np.array([m.jnt_dofadr[j] for j in c]) for c in coords), spans=spans)
 
 
+def moment_arms(m: mujoco.MjModel, d: mujoco.MjData, ids: ModelIds) -> np.ndarray:
+    """(N, M) moment arms r_ij = −∂L_i/∂θ_j of the muscles about the joint coordinates from the
+    tendon Jacobian ``d.ten_J`` (sparse) at ``d``'s pose (after ``mj_fwdPosition``); a coordinate
+    of several tied joints gets the mean over its joints. The one home of this computation
+    (:meth:`Physics.moment_arms`, the evaluation's directions, the statics)."""
+    jac = np.zeros((m.ntendon, m.nv))
+    mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+    r = np.empty((ids.muscles.size, len(ids.dof)))
+    for j, dofs in enumerate(ids.dof):
+        r[:, j] = -jac[ids.tendons][:, dofs].sum(axis=1) / len(dofs)
+    return r
+
+
 class Physics(dm_mujoco.Physics):
     """A Thelen-muscle arm: the same accessors, names and meanings for every model.
 
@@ -276,14 +289,7 @@ class Physics(dm_mujoco.Physics):
 
     def moment_arm_matrix(self) -> np.ndarray:
         """The same as :meth:`moment_arms` (the (N, M) matrix), under the name it had first."""
-        m, d = self.model.ptr, self.data.ptr
-        ids = self.model_ids
-        jac = np.zeros((m.ntendon, m.nv))
-        mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
-        r = np.empty((ids.muscles.size, len(ids.dof)))
-        for j, dofs in enumerate(ids.dof):
-            r[:, j] = -jac[ids.tendons][:, dofs].sum(axis=1) / len(dofs)
-        return r
+        return moment_arms(self.model.ptr, self.data.ptr, self.model_ids)
 
     def joint_torques(self) -> np.ndarray:
         """(M,) the muscles' generalized forces on the coordinates in N·m (``qfrc_actuator``)."""
@@ -388,11 +394,7 @@ def compile_physics(path: Path, cls: type[Physics]) -> Physics:
 
 
 def load_physics(model: str | os.PathLike | None = None, cls: type[Physics] | None = None) -> Physics:
-    """Load a Thelen-muscle arm: ``None`` or ``"arm"`` is the paper arm (``models/arm.xml``, as
-    :class:`ptl_mj.physics.arm.Physics`), ``"arm26"`` OpenSim's Arm26 (``models/arm26.xml``), any
-    other value a path to an MJCF (as ``cls``, default :class:`Physics`)."""
-    if model is None or (isinstance(model, str) and model == "arm"):
-        from ptl_mj.physics import arm
-
-        return arm.load_physics(None, cls or arm.Physics)
+    """Load a Thelen-muscle arm as ``cls`` (default :class:`Physics`): a bundled name (:data:`BUNDLED`;
+    None is ``"arm"``) or the path of an MJCF. (:func:`ptl_mj.physics.load_physics` loads the paper
+    arm as :class:`ptl_mj.physics.arm.Physics`.)"""
     return compile_physics(resolve(model), cls or Physics)

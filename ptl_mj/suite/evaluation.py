@@ -36,6 +36,8 @@ def muscle_directions(physics, posture=None) -> np.ndarray:
     all vanish at θ* is an error naming it."""
     import mujoco
 
+    from ptl_mj.physics.model import moment_arms
+
     m = physics.model.ptr
     theta = np.mean(physics.joint_range(), axis=1) if posture is None else np.asarray(posture, float)
     scratch = mujoco.MjData(m)
@@ -43,12 +45,7 @@ def muscle_directions(physics, posture=None) -> np.ndarray:
     for value, qadr in zip(theta, ids.qpos):
         scratch.qpos[qadr] = value / len(qadr)
     mujoco.mj_fwdPosition(m, scratch)
-    jac = np.zeros((m.ntendon, m.nv))
-    mujoco.mju_sparse2dense(jac, scratch.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
-    r = np.empty((ids.muscles.size, len(ids.dof)))
-    for j, dofs in enumerate(ids.dof):
-        r[:, j] = -jac[ids.tendons][:, dofs].sum(axis=1) / len(dofs)
-    r = np.where(physics.muscle_spans(), r, 0.0)
+    r = np.where(physics.muscle_spans(), moment_arms(m, scratch, ids), 0.0)
     norm = np.sqrt((r * r).sum(axis=1))
     for i, n in enumerate(norm):
         if not (n > 0 and math.isfinite(n)):
@@ -64,8 +61,7 @@ class Evaluation:
     p, k: dimensionless, > 0; m: 1/rad², > 0; e0: saturation error in rad, > 0;
     kappa: velocity weight κ in s, ≥ 0 (0: angles only).
     Defaults keep E_max = 0.0091 below 1 − γ for γ ≤ 0.99, so sigmoid Q values can represent
-    E/(1 − γ), and make E(e0)/E(0) = 9.1 with m = ln(10)/e0². e0 = 0.03 rad: on 2 s reaches
-    (40 iterations of PTL) it gave a lower error than e0 = 0.05 or 0.1 (6.5 vs 7.3 and 8.4 cm).
+    E/(1 − γ), and make E(e0)/E(0) = 9.1 with m = ln(10)/e0² (why e0 = 0.03 rad: docs/method.md#evaluation).
     """
 
     p: float = 0.0009
