@@ -71,7 +71,7 @@ Settings = namedtuple("Settings", "symmetric reward repeat two_link upper fore")
 """``ReachEnv``'s: actions in [-1, 1], the reward (an index of :data:`~ptl_mj.gym.env.REWARDS`),
 ``action_repeat``, whether the hand error is the two-link arm's (link lengths ``upper``, ``fore``)."""
 Batch = namedtuple("Batch", "yield_fn active table sizes settings muscles scoring layout step1 step2 qadr dadr "
-                            "actions mapped applied t force obs reward truncated tracking hand evaluation status")
+                            "actions mapped applied errors t force obs reward truncated tracking hand evaluation status")
 """Everything a step of the batch reads and writes: the helpers' ``sched_yield``, the arms
 stepped, the address table (:data:`ADDRESSES`), :data:`Sizes`, :data:`Settings`, the records of
 :func:`ptl_mj.suite.step.arm_step` that every arm shares, and the per-arm buffers (row i arm i)."""
@@ -220,8 +220,8 @@ def _step_env(i, b):
             a = (a + 1.0) * 0.5
         recorded[t, k] = a
         u[k] = a
-    status = arm_step.arm_step(arm, b.muscles, ep, b.scoring, b.layout, t, u, b.force[i], b.applied[i],
-                               b.evaluation[i], b.obs[i])
+    out = arm_step.Buffers(b.force[i], b.applied[i], b.evaluation[i], b.obs[i], b.errors[i])
+    status = arm_step.arm_step(arm, b.muscles, ep, b.scoring, b.layout, t, u, out)
     t += 1
     b.t[i] = t
     if status != OK:
@@ -589,7 +589,8 @@ class ReachVectorEnv(VectorEnv):
         self._control[_NEXT:] = self._bounds[1:]  # nothing to claim until a step begins
         self._batch = Batch(_sched_yield_address(), self._active, self._table, self._sizes, self._settings,
                             self._muscles, self._scoring, self._layout, step1, step2, self._qadr, self._dadr, self._u,
-                            np.zeros((n, nm)), np.zeros((n, nm)), self._t, self._force, self._obs, self._reward,
+                            np.zeros((n, nm)), np.zeros((n, nm)), np.zeros((n, 2, nj)), self._t, self._force,
+                            self._obs, self._reward,
                             self._truncated, self._tracking, self._hand, self._evaluation, self._status)
         self._helpers = None
         if self.num_threads > 1:

@@ -54,9 +54,10 @@ def _episode(sim, mus, ep, scoring, layout, net, out):
     q_next = net.q_next
     n_mus = mus.ids.shape[0]
     steps = ep.theta.shape[0] - 1
-    force = np.zeros(mus.dyntype.shape[0])
-    reward, s_next, applied = np.zeros((n_mus, 2)), np.zeros(s.shape[0]), np.zeros(n_mus)
-    evaluation = reward.reshape(2 * n_mus)  # a view: the evaluation writes (N, 2), the TD step reads 2N
+    buf = arm.Buffers(np.zeros(mus.dyntype.shape[0]), np.zeros(n_mus), np.zeros((n_mus, 2)), np.zeros(s.shape[0]),
+                      np.zeros((2, ep.theta.shape[1])))
+    force, s_next = buf.force, buf.obs
+    evaluation = buf.evaluation.reshape(2 * n_mus)  # a view: the evaluation writes (N, 2), the TD step reads 2N
     learn = net.learn
     total_u = 0.0
     if scoring.forces:
@@ -64,10 +65,10 @@ def _episode(sim, mus, ep, scoring, layout, net, out):
     if record:
         _record(0, mus, force, sim.act, out.activation, out.force)
     for t in range(steps):
-        status = arm.arm_step(sim, mus, ep, scoring, layout, t, u, force, applied, reward, s_next)
+        status = arm.arm_step(sim, mus, ep, scoring, layout, t, u, buf)
         k = t + 1
         if record:
-            out.excitation[k, :] = applied
+            out.excitation[k, :] = buf.applied
         if status != OK:
             return status, k, total_u
         if net.conventional:

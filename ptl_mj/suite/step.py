@@ -18,7 +18,8 @@ Step t → t + 1 does what :class:`ptl_mj.suite.reach.Reach` does through ``befo
 Its inputs are typed records read by name (named tuples, which Numba compiles as structs):
 :data:`Arm` (the simulation), :data:`Muscles`, :data:`Episode` (the task's per-step arrays,
 :class:`ptl_mj.suite.reach.EpisodeArrays`), :data:`Scoring` (the evaluation and the noise) and
-:data:`Observation` (the layout). The builders below make them from a ``Physics`` and a task.
+:data:`Observation` (the layout); what it writes goes to :data:`Buffers`. The builders below make
+the records from a ``Physics`` and a task.
 """
 
 from __future__ import annotations
@@ -57,19 +58,21 @@ Episode = namedtuple("Episode", "target target_velocity theta theta_dot band_low
 Scoring = namedtuple("Scoring", "directions evaluation v forces")
 """The muscles' (N, M) directions, the evaluation's (p, m, k, e0, κ), execution noise's v, and
 ``forces``: whether the step computes the new state's tendon forces (needed by the noise or the observation)."""
+Buffers = namedtuple("Buffers", "force applied evaluation obs errors")
+"""What a step writes: ``force`` (nu,) every actuator's tendon force at the current state, then
+(with ``Scoring.forces``) at the new one; ``applied`` (N,) the excitation applied (clipped, with
+noise); ``evaluation`` (N, 2) eq. 20-21; ``obs`` the observation in its :data:`Observation`
+layout; ``errors`` (2, M) scratch (the angle and velocity errors evaluated)."""
 Observation = namedtuple("Observation", "offsets scales")
 """Where each entry of :data:`~ptl_mj.suite.observation.OBSERVATION_KEYS` goes in the flat
 observation (−1: left out) and each element's factor (1.0 leaves it unchanged, exactly)."""
 
 
 @numba.njit(cache=True, nogil=True)
-def arm_step(arm, mus, ep, scoring, layout, t, u, force, applied, evaluation, obs):
-    """Step t → t + 1 (see the module doc); returns its status (:data:`OK` or a fault).
-
-    ``u`` (N,): the excitation asked for; ``applied`` (N,): the one applied (clipped, with noise);
-    ``force`` (nu,): every actuator's tendon force at the current state, then (with
-    ``scoring.forces``) at the new one; ``evaluation`` (N, 2): eq. 20-21; ``obs``: the
-    observation in ``layout``."""
+def arm_step(arm, mus, ep, scoring, layout, t, u, out):
+    """Step t → t + 1 (see the module doc) with the excitation ``u`` (N,) asked for, into the
+    :data:`Buffers` ``out``; returns its status (:data:`OK` or a fault)."""
+    force, applied, obs = out.force, out.applied, out.obs
     qpos, qvel, act = arm.qpos, arm.qvel, arm.act
     ids, actadr = mus.ids, mus.actadr
     n_mus, n_jnt = ids.shape[0], arm.qadr.shape[0]
@@ -100,11 +103,11 @@ def arm_step(arm, mus, ep, scoring, layout, t, u, force, applied, evaluation, ob
     for j in range(n_jnt):
         if not math.isfinite(theta[k, j]):
             return NOT_FINITE
-    angle_err, velocity_err = np.empty(n_jnt), np.empty(n_jnt)
+    angle_err, velocity_err = out.errors[0], out.errors[1]
     for j in range(n_jnt):
         angle_err[j] = min(max(theta[k, j], ep.band_low[k, j]), ep.band_high[k, j]) - theta[k, j]
         velocity_err[j] = ep.target_velocity[k, j] - theta_dot[k, j]
-    evaluate_directed(angle_err, velocity_err, scoring.directions, scoring.evaluation, evaluation)
+    evaluate_directed(angle_err, velocity_err, scoring.directions, scoring.evaluation, out.evaluation)
     off, sc = layout.offsets, layout.scales
     sensed = ep.sensor.shape[0] > 0
     for j in range(n_jnt):
