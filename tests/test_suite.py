@@ -372,3 +372,31 @@ def test_register_makes_dm_control_suite_load_work():
         assert environment.reset().step_type == dm_env.StepType.FIRST
     finally:
         environment.physics.free()
+
+
+def test_a_task_record_and_keywords_build_the_same_reach():
+    """``reach_stable(config=TaskConfig(...))`` is the reach the keywords give; a keyword beside the record wins."""
+    import dataclasses
+
+    from ptl_mj.suite import arm26, ptl_arm
+
+    for module in (ptl_arm, arm26):
+        record = dataclasses.replace(module.DEFAULTS, duration=0.05, initial_d=10)
+        by_record = module.reach_stable(config=record, random=3)
+        by_keywords = module.reach_stable(duration=0.05, initial_d=10, random=3)
+        longer = module.reach_stable(record, duration=0.1, random=3)
+        try:
+            assert by_record.task.steps == by_keywords.task.steps == 50 and longer.task.steps == 100
+            a, b = by_record.reset(), by_keywords.reset()
+            u = np.full(by_record.task.muscles, 0.3)
+            for _ in range(5):
+                a, b = by_record.step(u), by_keywords.step(u)
+            for key in a.observation:
+                assert np.array_equal(a.observation[key], b.observation[key]), key
+        finally:
+            for env in (by_record, by_keywords, longer):
+                env.physics.free()
+    with pytest.raises(TypeError, match="'bogus'"):
+        ptl_arm.reach_stable(bogus=1)
+    with pytest.raises(TypeError, match="config must be a TaskConfig"):
+        ptl_arm.reach_stable(config={"duration": 1.0})

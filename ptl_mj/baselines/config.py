@@ -26,6 +26,7 @@ import math
 import re
 
 from ptl_mj import typed_config
+from ptl_mj.suite.task_config import SEEDS
 from ptl_mj.typed_config import ConfigError, typed
 
 ALGOS = ("ppo", "sac", "dqn")
@@ -119,7 +120,7 @@ def build(algo: str, task: str, phased: bool, steps: int, seed: int, noise: bool
     return cfg
 
 
-SEED_LIMIT = 2**32  # SB3 seeds NumPy's legacy generator, which takes seeds in [0, 2³²)
+SEED_LIMIT = SEEDS  # SB3 seeds NumPy's legacy generator, which takes seeds in [0, 2³²)
 STEPS_LIMIT = 2**53  # sample budgets beyond this are not exact in SB3's float arithmetic
 MAX_ENVS = 4096
 

@@ -25,7 +25,8 @@ from ptl_mj import resources
 from ptl_mj.learn.qnet import QNetConfig
 from ptl_mj import files, suite, typed_config
 from ptl_mj.suite import ptl_arm
-from ptl_mj.typed_config import NOISES, ConfigError, parse_toml, typed
+from ptl_mj.suite.task_config import SEEDS
+from ptl_mj.typed_config import NOISES, ConfigError, typed
 
 METHODS = {  # method: (phased targets, noises)
     "qnet": (False, False),
@@ -49,7 +50,7 @@ DEFAULTS = {
     },
 }
 TASKS = suite.TASKS_BY_DOMAIN["ptl_arm"]  # every model's tasks have these names
-_NOT_IN_TASK_TABLE = ("phased", "random", "environment_kwargs", "model")  # set by the method, the seed, the model
+_NOT_IN_TASK_TABLE = ("config", "phased", "random", "environment_kwargs", "model")  # the record; set by the method, the seed, the model
 
 
 def _task_defaults(model: str = "arm") -> dict:
@@ -134,7 +135,6 @@ def with_overrides(cfg: dict, overrides: dict, source: str) -> dict:
     return validate(raw, source=source, name=cfg["name"])
 
 
-SEEDS = 2**32  # a seed lies in [0, 2³²): numpy's RandomState takes no other
 NET_BYTES_PER_PARAMETER = 32  # float64 parameters, the checkpoint's copy, and room to spare
 
 

@@ -62,7 +62,7 @@ SCHEDULERS = ("none", "asha")
 DISTRIBUTIONS = ("uniform", "loguniform", "randint", "choice")
 METRICS = tuple(c for c in rundir.COLUMNS if c not in ("iteration", "wall_s"))  # what a search may optimise
 SUMMARY_KEYS = ("mean_hand_error_cm", "final_hand_error_cm", "mean_joint_error_rad", "d")
-SEED_RANGE = 2**32  # numpy's RandomState takes seeds in [0, 2**32)
+SEED_RANGE = configs.SEEDS  # numpy's RandomState takes seeds in [0, 2**32)
 
 
 def is_experiment(name_or_path) -> bool:

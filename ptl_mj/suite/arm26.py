@@ -15,9 +15,9 @@ from dm_control.utils import containers
 
 from ptl_mj.physics import model
 from ptl_mj.suite import ptl_arm
-from ptl_mj.suite.evaluation import Evaluation
-from ptl_mj.suite.ptl_arm import (DURATION, EXECUTION_NOISE, PHASE_FACTOR, SENSOR_NOISE, ModelPhysics,
-                                  make_environment)
+from ptl_mj.suite.bodies import ModelPhysics
+from ptl_mj.suite.reach import make_environment
+from ptl_mj.suite.task_config import TaskConfig, task_factory
 
 SUITE = containers.TaggedTasks()
 MODEL = "arm26"
@@ -27,40 +27,33 @@ MODEL = "arm26"
 STABLE_START = (-0.0565, 0.3951)
 UNSTABLE_START = (0.6, 0.3)  # shoulder raised 34°, elbow nearly straight: gravity accelerates the arm down
 GOAL_JOINT_ANGLES = (0.35, 0.9)  # upper arm raised forward 20°, elbow flexed 52°: hand in front of the body
-
-_E = Evaluation()
+DEFAULTS = TaskConfig(goal_joint_angles=GOAL_JOINT_ANGLES)  # Arm26's task defaults
 
 
 def _load():
     return model.load_physics(MODEL, cls=ModelPhysics)
 
 
-@SUITE.add("arm26")
-def reach_stable(duration=DURATION, goal=None, goal_joint_angles=GOAL_JOINT_ANGLES, phased=True, initial_d=None,
-                 phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE, execution_noise=EXECUTION_NOISE,
-                 p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa, staircase="ceil", progress_error="target",
-                 error_signal="target", sensor_count="centred", random=None, environment_kwargs=None):
-    """Reach from the rest posture :data:`STABLE_START` to :data:`GOAL_JOINT_ANGLES`; keyword arguments
-    as :func:`ptl_mj.suite.ptl_arm.reach_stable`'s, ``goal`` the hand's (x, y, z) in m (then set
-    ``goal_joint_angles=None``)."""
-    return _make(STABLE_START, locals())
-
-
-@SUITE.add("arm26")
-def reach_unstable(duration=DURATION, goal=None, goal_joint_angles=GOAL_JOINT_ANGLES, phased=True,
-                   initial_d=None, phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE,
-                   execution_noise=EXECUTION_NOISE, p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa,
-                   staircase="ceil", progress_error="target", error_signal="target", sensor_count="centred",
-                   random=None, environment_kwargs=None):
-    """Reach from :data:`UNSTABLE_START` at rest with muscles at minimum activation, where gravity
-    accelerates the arm; keyword arguments as :func:`reach_stable`'s."""
-    return _make(UNSTABLE_START, locals())
-
-
 def _make(start, kw):
     if kw["goal"] is not None and kw["goal_joint_angles"] is GOAL_JOINT_ANGLES:
         kw = {**kw, "goal_joint_angles": None}  # a hand goal replaces the default posture
     return make_environment(_load, start, kw)
+
+
+def _stable(kw):
+    return _make(STABLE_START, kw)
+
+
+def _unstable(kw):
+    return _make(UNSTABLE_START, kw)
+
+
+reach_stable = SUITE.add("arm26")(task_factory("reach_stable", DEFAULTS, ptl_arm.KEYS, _stable, """Reach from the rest posture :data:`STABLE_START` to :data:`GOAL_JOINT_ANGLES`; arguments
+    as :func:`ptl_mj.suite.ptl_arm.reach_stable`'s, ``goal`` the hand's (x, y, z) in m (then set
+    ``goal_joint_angles=None``)."""))
+
+reach_unstable = SUITE.add("arm26")(task_factory("reach_unstable", DEFAULTS, ptl_arm.KEYS, _unstable, """Reach from :data:`UNSTABLE_START` at rest with muscles at minimum activation, where gravity
+    accelerates the arm; arguments as :func:`reach_stable`'s."""))
 
 
 assert ptl_arm.TIMESTEP == 0.001  # models/arm26.xml's timestep (checked when a task is built)

@@ -17,36 +17,26 @@ import numpy as np
 from dm_control.utils import containers
 
 from ptl_mj.physics import model as models
-from ptl_mj.suite.evaluation import Evaluation
-from ptl_mj.suite.ptl_arm import (DURATION, EXECUTION_NOISE, PHASE_FACTOR, SENSOR_NOISE, ModelPhysics,
-                                  TaskArgumentError, joint_angles_argument, make_environment)
+from ptl_mj.suite.bodies import ModelPhysics
+from ptl_mj.suite.reach import TaskArgumentError, joint_angles_argument, make_environment
+from ptl_mj.suite.task_config import FIELDS, TaskConfig, task_factory
 
 SUITE = containers.TaggedTasks()
-_E = Evaluation()
+DEFAULTS = TaskConfig(goal_joint_angles=())  # a model file's task defaults: the goal must be given
+KEYS = FIELDS  # every task keyword, ``model`` and ``start`` included
 
 
 def _unset(value):
     return value is None or (isinstance(value, (list, tuple)) and len(value) == 0)
 
 
-@SUITE.add("model")
-def reach_stable(model=None, start=(), duration=DURATION, goal=None, goal_joint_angles=(), phased=True,
-                 initial_d=None, phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE,
-                 execution_noise=EXECUTION_NOISE, p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa,
-                 staircase="ceil", progress_error="target", error_signal="target", sensor_count="centred",
-                 random=None, environment_kwargs=None):
-    """Reach from ``start`` (default: θ = 0 within the joint ranges) at rest; see the module doc."""
-    return _make(locals(), required_start=False)
+reach_stable = SUITE.add("model")(task_factory(
+    "reach_stable", DEFAULTS, KEYS, lambda kw: _make(kw, required_start=False),
+    """Reach from ``start`` (default: θ = 0 within the joint ranges) at rest; see the module doc."""))
 
-
-@SUITE.add("model")
-def reach_unstable(model=None, start=(), duration=DURATION, goal=None, goal_joint_angles=(), phased=True,
-                   initial_d=None, phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE,
-                   execution_noise=EXECUTION_NOISE, p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa,
-                   staircase="ceil", progress_error="target", error_signal="target", sensor_count="centred",
-                   random=None, environment_kwargs=None):
-    """Reach from ``start`` (needed) at rest with muscles at minimum activation; see the module doc."""
-    return _make(locals(), required_start=True)
+reach_unstable = SUITE.add("model")(task_factory(
+    "reach_unstable", DEFAULTS, KEYS, lambda kw: _make(kw, required_start=True),
+    """Reach from ``start`` (needed) at rest with muscles at minimum activation; see the module doc."""))
 
 
 def _make(kw, required_start):

@@ -2,8 +2,9 @@
 two joints), with phased targets and biological noise.
 
 The task, its observation, action and reward are :class:`ptl_mj.suite.reach.Reach`'s (see that
-module); here are the paper arm's task factories (every keyword in their signatures) and its
-defaults: the 10 s reach, the goal, the two starts. The arm's physics is
+module); here are the paper arm's task factories (made by
+:func:`ptl_mj.suite.task_config.task_factory`: a :class:`~ptl_mj.suite.task_config.TaskConfig`
+record or keywords) and its defaults: the goal and the two starts. The arm's physics is
 :class:`ptl_mj.suite.bodies.Physics`.
 """
 
@@ -13,38 +14,42 @@ from dm_control.utils import containers
 
 from ptl_mj.physics import arm
 from ptl_mj.suite.bodies import ModelPhysics, Physics  # noqa: F401 (re-exported)
-from ptl_mj.suite.evaluation import Evaluation
 from ptl_mj.suite.kinematics import check_in_range  # noqa: F401 (re-exported)
-from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
 from ptl_mj.suite.observation import OBSERVATION_KEYS, observation_sizes  # noqa: F401 (re-exported)
 from ptl_mj.suite.reach import (BYTES_PER_STEP, READINGS, TIMESTEP, Environment, EpisodeArrays,  # noqa: F401
                                 Reach, TaskArgumentError, check_can_move, episode_steps, joint_angles_argument,
                                 make_environment)
 from ptl_mj.suite.statics import check_can_hold, holding_activations  # noqa: F401 (re-exported)
+from ptl_mj.suite.task_config import (DURATION, EXECUTION_NOISE, FIELDS, MODEL_FILE_ONLY,  # noqa: F401
+                                      PHASE_FACTOR, SENSOR_NOISE, TaskConfig, task_factory)
 
 SUITE = containers.TaggedTasks()
 
-DURATION = 10.0  # s, the paper's reach time t_f
 GOAL = (0.45, -0.15)  # hand position (x forward, z up) in m, shoulder at the origin: θg ≈ (0.59, 1.32) rad
 _STABLE_START = (0.0, 0.0)  # rad: hanging at rest
 _UNSTABLE_START = (1.0, 0.2)  # rad: shoulder raised; gravity accelerates the arm down
-SENSOR_NOISE = (SensorNoise.rate, SensorNoise.scale)  # Poisson rate λ, scale (rad or rad/s per count): SD 0.005
-EXECUTION_NOISE = ExecutionNoise.v  # v in 1/N: SD 0.03 at 300 N
-PHASE_FACTOR = 0.9  # D(d) = ⌊0.9·d⌋ (at least d − 1)
-
-_E = Evaluation()  # the evaluation's defaults (eq. 20-21), their one home is the dataclass
+KEYS = tuple(key for key in FIELDS if key not in MODEL_FILE_ONLY)  # the paper arm's (and Arm26's) task keywords
+DEFAULTS = TaskConfig(goal=GOAL)  # the paper arm's task defaults
 
 
 def _make(start, kw: dict) -> Environment:
-    """Build the paper arm's environment of a task factory from its keyword arguments ``kw`` (its ``locals()``)."""
+    """Build the paper arm's environment of a task factory from its settings ``kw``."""
     return make_environment(lambda: arm.load_physics(cls=Physics), start, kw, default_goal=GOAL)
 
-@SUITE.add("paper")
-def reach_stable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=True, initial_d=None,
-                 phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE, execution_noise=EXECUTION_NOISE,
-                 p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa, staircase="ceil", progress_error="target",
-                 error_signal="target", sensor_count="centred", random=None, environment_kwargs=None):
-    """Reach from hanging at rest, θ = (0, 0) (the paper's main experiment, Fig. 10).
+
+def _stable(kw: dict) -> Environment:
+    return _make(_STABLE_START, kw)
+
+
+def _unstable(kw: dict) -> Environment:
+    return _make(_UNSTABLE_START, kw)
+
+
+reach_stable = SUITE.add("paper")(task_factory("reach_stable", DEFAULTS, KEYS, _stable, """Reach from hanging at rest, θ = (0, 0) (the paper's main experiment, Fig. 10).
+
+    ``reach_stable(config=None, *, random=None, environment_kwargs=None, **keywords)``: the settings
+    are ``config`` (a :class:`~ptl_mj.suite.task_config.TaskConfig`; default :data:`DEFAULTS`), each
+    keyword overriding its field.
 
     Args:
       duration: reach time t_f in s; T = duration / 1 ms steps per episode.
@@ -60,17 +65,11 @@ def reach_stable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=Tr
       kappa: velocity weight κ in s of the tracking error e = (θ_T − θ) + κ(θ̇_T − θ̇).
       staircase, progress_error, error_signal, sensor_count: the paper's open readings (docs/method.md#readings),
         each with the literal reading as default; see :data:`READINGS` and :class:`Reach`.
+      config: every other task keyword as one :class:`~ptl_mj.suite.task_config.TaskConfig` record
+        (None: :data:`DEFAULTS`); a keyword given beside it overrides its field.
       random: seed or ``numpy.random.RandomState`` for the noise.
       environment_kwargs: passed to ``dm_control.rl.control.Environment``.
-    """
-    return _make(_STABLE_START, locals())
+    """))
 
-
-@SUITE.add("paper")
-def reach_unstable(duration=DURATION, goal=GOAL, goal_joint_angles=None, phased=True, initial_d=None,
-                   phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE, execution_noise=EXECUTION_NOISE,
-                   p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa, staircase="ceil", progress_error="target",
-                   error_signal="target", sensor_count="centred", random=None, environment_kwargs=None):
-    """Reach from θ = (1.0, 0.2) rad at rest with muscles at minimum activation, where gravity
-    accelerates the arm (paper Fig. 11). Keyword arguments as :func:`reach_stable`'s."""
-    return _make(_UNSTABLE_START, locals())
+reach_unstable = SUITE.add("paper")(task_factory("reach_unstable", DEFAULTS, KEYS, _unstable, """Reach from θ = (1.0, 0.2) rad at rest with muscles at minimum activation, where gravity
+    accelerates the arm (paper Fig. 11). Arguments as :func:`reach_stable`'s."""))
