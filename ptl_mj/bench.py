@@ -48,6 +48,7 @@ import numpy as np
 
 from ptl_mj import rundir
 from ptl_mj.commands import CommandError, command
+from ptl_mj.typed_config import model_of
 from ptl_mj.physics import actuation
 from ptl_mj.physics.arm import callbacks_suspended, load_physics, model_path
 
@@ -226,7 +227,7 @@ def model_config(config: str, model: str | None) -> dict:
     from ptl_mj.learn import config as configs
 
     cfg = configs.load(config)
-    if model is None or model == cfg.get("model", "arm"):
+    if model is None or model == model_of(cfg):
         return cfg
     raw = {"method": cfg["method"], "seed": cfg["seed"], "iterations": cfg["iterations"], "model": model,
            "task": {"name": cfg["task"]["name"]}, "qnet": cfg["qnet"], "state": cfg["state"]}
@@ -255,7 +256,7 @@ def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise", model: 
     cfg = configs.validate(cfg, name=cfg["name"])
     n = cfg["iterations"] * T
     warm = configs.validate({**cfg, "iterations": 1, "task": {**cfg["task"], "duration": 0.1}}, name="warm-up")
-    motor = motor_model(cfg.get("model", "arm"))
+    motor = motor_model(model_of(cfg))
     learner = Learner(cfg)
     rates, cpu_rates, parts = [], [], []
     try:
@@ -415,7 +416,7 @@ def _run_train(args) -> dict:
               f"{result['sequential_steps_per_s']:,.0f} steps/s   speedup: {result['speedup']:.2f}")
         return result
     result = bench_train(args.steps, args.repeats, args.config, args.model)
-    result["model"] = args.model or configs.load(args.config).get("model", "arm")
+    result["model"] = args.model or model_of(configs.load(args.config))
     print(breakdown_table(result))
     print(f"learner: {result['steps_per_s']:,.0f} steps/s best, {result['steps_per_s_median']:,.0f} median "
           f"of {result['repeats']}, {result['cpu_steps_per_s']:,.0f} per CPU second (the compiled loop "

@@ -4,6 +4,7 @@
 - :class:`ConfigError`, the one error of a config that cannot be used (both modules re-export it);
 - :func:`typed`, the type check of a TOML value against its default;
 - :func:`task_keywords`, a ``[task]`` table as the task's keyword arguments;
+- :func:`model_of`, the model a config runs on (the learner names it at the top, the baselines in ``[task]``);
 - :func:`parse_toml` and :func:`loads`, a run directory's ``config.toml`` read back through a
   schema's own builder.
 
@@ -19,6 +20,7 @@ from typing import Callable
 from ptl_mj import files
 
 NOISES = ("sensor_noise", "execution_noise")  # the [task] keys where false turns the noise off
+DEFAULT_MODEL = "arm"  # the paper arm: the model of a config that names none
 _ITEMS = {"numbers": (int, float), "integers": (int,)}  # what a list default's entries may be
 
 
@@ -52,6 +54,13 @@ def typed(source: str, key: str, default, value, items: str = "numbers", off: bo
     if kind is float and not math.isfinite(value):
         raise ConfigError(f"{source}: {key} must be finite, got {value!r}")
     return value
+
+
+def model_of(cfg: dict) -> str:
+    """The model a resolved config runs on: the learner's top-level ``model``, the baselines'
+    ``[task]`` ``model``, else :data:`DEFAULT_MODEL`."""
+    task = cfg.get("task")
+    return cfg.get("model") or (task.get("model") if isinstance(task, dict) else None) or DEFAULT_MODEL
 
 
 def task_keywords(table: dict) -> dict:

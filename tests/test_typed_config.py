@@ -54,3 +54,12 @@ def test_loads_reads_back_and_names_malformed_toml(module):
     cfg = learn_config.load("ptl_noise") if module is learn_config else \
         baselines_config.build("sac", "reach_unstable", False, 5000, 3)
     assert module.loads(learn_config.dumps(cfg), "src") == cfg
+
+
+def test_both_schemas_name_their_model_through_one_accessor():
+    learner = learn_config.validate({"model": "arm26"}, name="t")
+    baseline = baselines_config.build("ppo", "reach_stable", False, 1000, 0, raw={"task": {"model": "arm26"}})
+    assert typed_config.model_of(learner) == typed_config.model_of(baseline) == "arm26"
+    assert typed_config.model_of(learn_config.validate({}, name="t")) == typed_config.DEFAULT_MODEL
+    assert typed_config.model_of(baselines_config.build("ppo", "reach_stable", False, 1000, 0)) == "arm"
+    assert learn_config.SEEDS == baselines_config.SEED_LIMIT  # one seed limit

@@ -205,7 +205,7 @@ def spaces(cfg: dict) -> tuple[int, int]:
     from ptl_mj.learn.config import model_shape
     from ptl_mj.suite.observation import observation_sizes
 
-    muscles, joints = model_shape(cfg["task"].get("model", "arm"))
+    muscles, joints = model_shape(typed_config.model_of(cfg))
     return sum(size for _, size in observation_sizes(muscles, joints)), muscles
 
 

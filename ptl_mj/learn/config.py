@@ -280,7 +280,7 @@ def qnet_config(cfg: dict) -> QNetConfig:
     N muscles and M joints."""
     q = dict(cfg["qnet"])
     q["hidden"] = tuple(q["hidden"])
-    muscles, joints = model_shape(cfg.get("model", "arm"))
+    muscles, joints = model_shape(typed_config.model_of(cfg))
     q["inputs"] = (5 if cfg["state"]["target_velocity_scale"] > 0 else 4) * joints
     q["outputs"] = 2 * muscles
     return QNetConfig(**q)
@@ -288,7 +288,7 @@ def qnet_config(cfg: dict) -> QNetConfig:
 
 def domain(cfg: dict) -> str:
     """The ``ptl_mj.suite.load`` domain of ``cfg``'s model (a name, or the MJCF path)."""
-    return suite.domain_of(cfg.get("model", "arm"))[0]
+    return suite.domain_of(typed_config.model_of(cfg))[0]
 
 
 def task_kwargs(cfg: dict, seed: int | None = None) -> dict:

@@ -29,6 +29,7 @@ from ptl_mj.learn.qnet import OnlineUpdate, QNetwork
 from ptl_mj.physics import actuation
 from ptl_mj.physics.arm import SIMULATION_LOCK
 from ptl_mj.suite.rollout import episode_trajectory
+from ptl_mj.typed_config import model_of
 
 
 def state_scales(cfg: dict) -> np.ndarray:
@@ -38,7 +39,7 @@ def state_scales(cfg: dict) -> np.ndarray:
     scales = [s["angle_scale"], s["velocity_scale"], s["angle_scale"], s["error_scale"]]
     if s["target_velocity_scale"] > 0:
         scales.append(s["target_velocity_scale"])
-    return 1.0 / np.repeat(scales, configs.model_shape(cfg.get("model", "arm"))[1])
+    return 1.0 / np.repeat(scales, configs.model_shape(model_of(cfg))[1])
 
 
 def state_vector(angles, velocities, target, target_velocity, scales) -> np.ndarray:
@@ -135,7 +136,7 @@ class Policy:
         self.update = OnlineUpdate(self.net)
         self.scales = state_scales(cfg)
         self.task_name = cfg["task"]["name"]
-        self.model, self.domain = cfg.get("model", "arm"), configs.domain(cfg)
+        self.model, self.domain = model_of(cfg), configs.domain(cfg)
         self.task_kwargs = configs.task_kwargs(cfg)
         self.muscles = self.update.outputs // 2
         self.u = np.zeros(self.muscles)  # the conventional network's excitation, kept between steps

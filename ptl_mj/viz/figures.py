@@ -31,6 +31,7 @@ from matplotlib.figure import Figure  # no pyplot: no global backend to pick, no
 from ptl_mj import provenance, rundir
 from ptl_mj.files import OutputError, atomic_output, atomic_write, parse_toml, read_text
 from ptl_mj.learn import config as configs
+from ptl_mj.typed_config import model_of
 from ptl_mj.physics import model as models
 from ptl_mj.physics.arm import load_physics
 from ptl_mj.rundir import load_trajectory, read_metrics
@@ -61,7 +62,7 @@ class Run:
         self.metrics = {k: np.array([r[k] for r in rows]) for k in rows[0]}
         self.name = self.config["name"]
         self.method = _method_of(self.config)
-        self.model = str(self.config.get("model") or self.config.get("task", {}).get("model", PAPER_ARM))
+        self.model = str(model_of(self.config))
 
     def trajectory(self):
         return load_trajectory(self.path / "trajectory.npz")
