@@ -309,6 +309,17 @@ def _begin(control, bounds):
 
 
 @numba.njit(cache=True, nogil=True)
+def _borrowed(b):
+    """The :data:`Batch` ``b`` with views that hold no references (:func:`ptl_mj.suite.step.borrowed`):
+    no reference counting per arm-step; the env keeps the arrays."""
+    v = arm_step.borrowed
+    return Batch(b.yield_fn, v(b.active), b.table, b.sizes, b.settings, arm_step.borrowed_muscles(b.muscles),
+                 arm_step.borrowed_scoring(b.scoring), arm_step.borrowed_layout(b.layout), b.step1, b.step2,
+                 v(b.qadr), v(b.dadr), v(b.actions), v(b.mapped), v(b.applied), v(b.errors), v(b.t), v(b.force),
+                 v(b.obs), v(b.reward), v(b.truncated), v(b.tracking), v(b.hand), v(b.evaluation), v(b.status))
+
+
+@numba.njit(cache=True, nogil=True)
 def _work(control, bounds, block, lead, batch):
     """Step the arms of this thread's ``block``, claimed one at a time (atomic counters), then
     those left in the other blocks; the lead (the caller of ``step``) then waits for the arms
@@ -319,6 +330,7 @@ def _work(control, bounds, block, lead, batch):
     base = control.ctypes.data
     blocks = bounds.shape[0] - 1
     n = bounds[blocks]
+    batch = _borrowed(batch)
     status, truncated, reward = batch.status, batch.truncated, batch.reward
     for k in range(blocks):
         b = (block + k) % blocks

@@ -43,19 +43,20 @@ tendon force per step ((T + 1, N); (0, N) when not)."""
 
 
 @numba.njit(cache=True, nogil=True)
-def _episode(sim, mus, ep, scoring, layout, net, out):
+def _episode(sim, mus, ep, scoring, layout, net, out, buf):
     """Steps 1..T after the task's reset (step 0); returns (status, step, Σu). Arguments: the
     records of :func:`ptl_mj.suite.step.arm_step` (``layout``: the network's scaled input),
-    :data:`Network`, :data:`Recording`.
+    :data:`Network`, :data:`Recording` and the step's :data:`~ptl_mj.suite.step.Buffers`.
 
     ``net.conventional``: the conventional Q-network (:class:`ptl_mj.learn.qnet.QNetConfig`), its
     actions in ``net.chosen``, row k of ``net.explore`` the uniforms of step k's ε-greedy choice."""
+    # views that hold no references: no reference counting in the loop (the caller keeps the arrays)
+    sim, mus, ep = arm.borrowed_arm(sim), arm.borrowed_muscles(mus), arm.borrowed_episode(ep)
+    scoring, layout, buf = arm.borrowed_scoring(scoring), arm.borrowed_layout(layout), arm.borrowed_buffers(buf)
     s, u, record = out.s, out.u, out.record
     q_next = net.q_next
     n_mus = mus.ids.shape[0]
     steps = ep.theta.shape[0] - 1
-    buf = arm.Buffers(np.zeros(mus.dyntype.shape[0]), np.zeros(n_mus), np.zeros((n_mus, 2)), np.zeros(s.shape[0]),
-                      np.zeros((2, ep.theta.shape[1])))
     force, s_next = buf.force, buf.obs
     evaluation = buf.evaluation.reshape(2 * n_mus)  # a view: the evaluation writes (N, 2), the TD step reads 2N
     learn = net.learn
@@ -148,6 +149,7 @@ class CompiledEpisode:
                       bool(parts & LEARNER))
         out = Recording(np.array(s0, float), np.array(u0, float), record, *rec)
         sim = self._arm if parts & PHYSICS else self._still
+        buf = arm.new_buffers(self.physics.model.ptr.nu, n, task.joints, len(self._layout.scales))
         with timers_off():
-            status, step, total = _episode(sim, self._muscles, ep, scoring, self._layout, net, out)
+            status, step, total = _episode(sim, self._muscles, ep, scoring, self._layout, net, out, buf)
         return status, step, total, (rec if record else None)

@@ -54,16 +54,11 @@ from ptl_mj.suite.evaluation import Evaluation, muscle_directions
 from ptl_mj.suite.kinematics import check_in_range
 from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
 from ptl_mj.suite.observation import observation_sizes
-from ptl_mj.suite.phased import STAIRCASES, PhaseSchedule, geometric_rule, mean_error, precise_trajectory
+from ptl_mj.suite.phased import PhaseSchedule, geometric_rule, mean_error, precise_trajectory
 from ptl_mj.suite.statics import check_can_hold
+from ptl_mj.suite.task_config import READINGS, TaskConfig
 
 TIMESTEP = 0.001  # s: one control step is one physics step of models/arm.xml (checked when a task is built)
-READINGS = {  # task keyword: its allowed values, the literal reading (the default) first (docs/method.md#readings)
-    "staircase": STAIRCASES,  # eq. 13: hold θ(⌈t/d⌉·d) (leads) or θ(⌊t/d⌋·d) (lags)
-    "progress_error": ("target", "precise"),  # eq. 15-16: ē_R against θ_T or against θ
-    "error_signal": ("target", "region"),  # the learner's error: θ_T − θ_R, or the distance to the band [θ, θ_T]
-    "sensor_count": SensorNoise.COUNTS,  # eq. 28-29: centred or raw Poisson count
-}
 BYTES_PER_STEP = 640  # memory per step at most: an episode, its recording (300 B measured), the checkpoint's copy
 
 
@@ -215,8 +210,9 @@ def make_environment(load, start, kw: dict, default_goal=None) -> Environment:
         directions = muscle_directions(physics)
         check_can_move(physics, directions)
         _argument("goal_joint_angles" if goal_angles is not None else "goal", check_can_hold, physics, goal)
+        random = kw.pop("random")
         task = Reach(start=start, goal=goal, timestep=TIMESTEP, evaluation=evaluation, directions=directions,
-                     **kw)
+                     settings=TaskConfig(**kw), random=random)
         return Environment(physics, task, **env_kwargs)
     except Exception:
         physics.free()
@@ -269,12 +265,12 @@ class EpisodeArrays:
 class Reach(base.Task):
     """Point-to-point reach from ``start`` to ``goal`` (rad) with phased targets; see the module doc."""
 
-    def __init__(self, *, start, goal, duration, timestep, phased, initial_d, phase_rule, sensor_noise,
-                 execution_noise, evaluation, staircase, progress_error, error_signal, sensor_count, random,
-                 directions):
-        """Every argument as :func:`reach_stable`'s (whose signature holds the defaults), with ``start``
-        and ``goal`` in rad, ``timestep`` in s, ``evaluation`` an :class:`Evaluation` and ``directions``
-        the model's (N, M) :func:`~ptl_mj.suite.evaluation.muscle_directions`.
+    def __init__(self, *, start, goal, timestep, evaluation, directions, settings: TaskConfig, random):
+        """``start`` and ``goal`` in rad, ``timestep`` in s, ``evaluation`` an :class:`Evaluation`,
+        ``directions`` the model's (N, M) :func:`~ptl_mj.suite.evaluation.muscle_directions`,
+        ``settings`` the task's :class:`~ptl_mj.suite.task_config.TaskConfig` (its duration, phase and
+        noise fields and the readings are read here, as :func:`ptl_mj.suite.ptl_arm.reach_stable`
+        describes them), ``random`` a seed or ``RandomState`` for the noise.
 
         The open readings (docs/method.md#readings), the literal one the default:
 
@@ -291,6 +287,11 @@ class Reach(base.Task):
           kept. Needs phased targets (with d = 1 the band is the line θ_T = θ).
         - ``sensor_count``: ``"centred"`` or ``"raw"`` Poisson count (:class:`ptl_mj.suite.noise.SensorNoise`).
         """
+        duration, phased, initial_d, phase_rule = (settings.duration, settings.phased, settings.initial_d,
+                                                   settings.phase_rule)
+        sensor_noise, execution_noise = settings.sensor_noise, settings.execution_noise
+        staircase, progress_error = settings.staircase, settings.progress_error
+        error_signal, sensor_count = settings.error_signal, settings.sensor_count
         for key, value in (("staircase", staircase), ("progress_error", progress_error),
                            ("error_signal", error_signal), ("sensor_count", sensor_count)):
             if value not in READINGS[key]:

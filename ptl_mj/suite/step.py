@@ -33,8 +33,11 @@ from collections import namedtuple
 
 import numba
 import numpy as np
+from numba import carray, types
+from numba.core.extending import intrinsic
 
 from ptl_mj.physics.actuation import tendon_forces_at
+from ptl_mj.physics.muscle import DYNPRM_FIELDS
 from ptl_mj.suite.evaluation import evaluate_directed
 from ptl_mj.suite.kinematics import call_model_data, libmujoco
 from ptl_mj.suite.observation import OBSERVATION_KEYS
@@ -44,7 +47,7 @@ OK, MUSCLE_ERROR, NOT_FINITE, MUJOCO_WARNING = 0, 1, 2, 3
 
 (ANGLES, VELOCITIES, TARGET, TARGET_VELOCITY, ERROR, ACTIVATION, EXCITATION,
  TENDON_FORCE) = range(len(OBSERVATION_KEYS))  # an Observation's offsets, by key
-_A_MIN = 7  # actuator_dynprm's column of the minimum activation (ptl_mj.physics.muscle.DYNPRM_FIELDS)
+_A_MIN = DYNPRM_FIELDS.index("minimum_activation")  # its column of actuator_dynprm
 
 Arm = namedtuple("Arm", "step1 step2 model data qpos qvel ctrl act length userdata warnings qadr dadr")
 """MuJoCo: the addresses of ``mj_step1``/``mj_step2`` (0: no physics step, for timing the rest of
@@ -68,7 +71,7 @@ Observation = namedtuple("Observation", "offsets scales")
 observation (−1: left out) and each element's factor (1.0 leaves it unchanged, exactly)."""
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")  # inlined into its callers: no call with ~40 arrays
 def arm_step(arm, mus, ep, scoring, layout, t, u, out):
     """Step t → t + 1 (see the module doc) with the excitation ``u`` (N,) asked for, into the
     :data:`Buffers` ``out``; returns its status (:data:`OK` or a fault)."""
@@ -116,26 +119,101 @@ def arm_step(arm, mus, ep, scoring, layout, t, u, out):
             a += ep.sensor[k, j]
             w += ep.sensor[k, n_jnt + j]
         target = ep.target[k, j]
-        for key, value in ((ANGLES, a), (VELOCITIES, w), (TARGET, target),
-                           (TARGET_VELOCITY, ep.target_velocity[k, j]), (ERROR, target - a)):
-            if off[key] >= 0:
-                obs[off[key] + j] = value * sc[off[key] + j]
+        _put(obs, sc, off[ANGLES], j, a)
+        _put(obs, sc, off[VELOCITIES], j, w)
+        _put(obs, sc, off[TARGET], j, target)
+        _put(obs, sc, off[TARGET_VELOCITY], j, ep.target_velocity[k, j])
+        _put(obs, sc, off[ERROR], j, target - a)
     if scoring.forces:
         tendon_forces_at(mus.dyntype, mus.dynprm, mus.biasprm, actadr, act, arm.length, force)
-    for i in range(n_mus):
-        m = ids[i]
-        for key, value in ((ACTIVATION, activation(mus, act, i)), (EXCITATION, applied[i]),
-                           (TENDON_FORCE, force[m])):
-            if off[key] >= 0:
-                obs[off[key] + i] = value * sc[off[key] + i]
+    if off[ACTIVATION] >= 0 or off[EXCITATION] >= 0 or off[TENDON_FORCE] >= 0:
+        for i in range(n_mus):
+            _put(obs, sc, off[ACTIVATION], i, activation(mus, act, i))
+            _put(obs, sc, off[EXCITATION], i, applied[i])
+            _put(obs, sc, off[TENDON_FORCE], i, force[ids[i]])
     return OK
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
+def _put(obs, scales, offset, i, value):
+    """Element i of the observation entry at ``offset`` (−1: not in the observation), scaled."""
+    if offset >= 0:
+        obs[offset + i] = value * scales[offset + i]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def activation(mus, act, i):
     """Muscle i's activation ā = clamp(a, a_min, 1), as ``Physics.activations``."""
     m = mus.ids[i]
     return min(max(act[mus.actadr[m]], mus.dynprm[m, _A_MIN]), 1.0)
+
+
+@intrinsic
+def _data(typingctx, array):
+    """The data pointer of ``array`` (typed as its elements)."""
+    def codegen(context, builder, signature, args):
+        return context.make_array(signature.args[0])(context, builder, value=args[0]).data
+
+    return types.CPointer(array.dtype)(array), codegen
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def borrowed(a):
+    """A view of the C-contiguous ``a`` that holds no reference to it (so no reference counting
+    where compiled loops read it per step); the caller keeps ``a`` alive."""
+    if not a.flags.c_contiguous:
+        raise ValueError("borrowed() needs a C-contiguous array")
+    return carray(_data(a), a.shape)
+
+
+@numba.njit(cache=True, nogil=True)
+def borrowed_arm(arm):
+    """:data:`Arm` ``arm`` with borrowed views (:func:`borrowed`; the warning counters strided as given)."""
+    w = arm.warnings
+    stride = w.strides[0] // w.itemsize
+    warnings = carray(_data(w), (w.shape[0] * stride,))[::stride]
+    return Arm(arm.step1, arm.step2, arm.model, arm.data, borrowed(arm.qpos), borrowed(arm.qvel), borrowed(arm.ctrl),
+               borrowed(arm.act), borrowed(arm.length), borrowed(arm.userdata), warnings, borrowed(arm.qadr),
+               borrowed(arm.dadr))
+
+
+@numba.njit(cache=True, nogil=True)
+def borrowed_episode(ep):
+    """:data:`Episode` ``ep`` with borrowed views (:func:`borrowed`)."""
+    return Episode(borrowed(ep.target), borrowed(ep.target_velocity), borrowed(ep.theta), borrowed(ep.theta_dot),
+                   borrowed(ep.band_low), borrowed(ep.band_high), borrowed(ep.sensor), borrowed(ep.execution))
+
+
+@numba.njit(cache=True, nogil=True)
+def borrowed_muscles(mus):
+    """:data:`Muscles` ``mus`` with borrowed views (:func:`borrowed`)."""
+    return Muscles(borrowed(mus.ids), borrowed(mus.dyntype), borrowed(mus.dynprm), borrowed(mus.biasprm),
+                   borrowed(mus.actadr))
+
+
+@numba.njit(cache=True, nogil=True)
+def borrowed_scoring(scoring):
+    """:data:`Scoring` ``scoring`` with borrowed views (:func:`borrowed`)."""
+    return Scoring(borrowed(scoring.directions), borrowed(scoring.evaluation), scoring.v, scoring.forces)
+
+
+@numba.njit(cache=True, nogil=True)
+def borrowed_layout(layout):
+    """:data:`Observation` ``layout`` with borrowed views (:func:`borrowed`)."""
+    return Observation(borrowed(layout.offsets), borrowed(layout.scales))
+
+
+@numba.njit(cache=True, nogil=True)
+def borrowed_buffers(out):
+    """:data:`Buffers` ``out`` with borrowed views (:func:`borrowed`)."""
+    return Buffers(borrowed(out.force), borrowed(out.applied), borrowed(out.evaluation), borrowed(out.obs),
+                   borrowed(out.errors))
+
+
+def new_buffers(nu: int, muscles: int, joints: int, size: int) -> Buffers:
+    """Zeroed :data:`Buffers` for a model of ``nu`` actuators, N ``muscles``, M ``joints`` and an
+    observation of ``size`` elements."""
+    return Buffers(np.zeros(nu), np.zeros(muscles), np.zeros((muscles, 2)), np.zeros(size), np.zeros((2, joints)))
 
 
 # -- the records, from a Physics and a task

@@ -19,12 +19,18 @@ from typing import Callable
 
 from ptl_mj.suite.evaluation import Evaluation
 from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
-from ptl_mj.suite.reach import READINGS
+from ptl_mj.suite.phased import STAIRCASES
 
 DURATION = 10.0  # s, the paper's reach time t_f
 PHASE_FACTOR = 0.9  # D(d) = ⌊0.9·d⌋ (at least d − 1)
 SENSOR_NOISE = (SensorNoise.rate, SensorNoise.scale)  # Poisson rate λ, scale (rad or rad/s per count): SD 0.005
 EXECUTION_NOISE = ExecutionNoise.v  # v in 1/N: SD 0.03 at 300 N
+READINGS = {  # task keyword: its allowed values, the literal reading (the default) first (docs/method.md#readings)
+    "staircase": STAIRCASES,  # eq. 13: hold θ(⌈t/d⌉·d) (leads) or θ(⌊t/d⌋·d) (lags)
+    "progress_error": ("target", "precise"),  # eq. 15-16: ē_R against θ_T or against θ
+    "error_signal": ("target", "region"),  # the learner's error: θ_T − θ_R, or the distance to the band [θ, θ_T]
+    "sensor_count": SensorNoise.COUNTS,  # eq. 28-29: centred or raw Poisson count
+}
 SEEDS = 2**32  # a seed lies in [0, 2³²): numpy's RandomState (the noise, SB3's seeding) takes no other
 
 
