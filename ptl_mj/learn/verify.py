@@ -2,14 +2,11 @@
 
 A run reproduces bit for bit only on the machine and with the versions that wrote it
 (:mod:`ptl_mj.provenance` records both). Elsewhere its metrics differ from the first iteration
-on in the last bits, and the learner amplifies that: measured between two builds of
-``ptl_noise`` seed 0 (``tests/data/cross_machine/``), the largest relative difference over the
-metric columns stays at 1e-13 to 5e-13 for 50 iterations, 8e-12 at 100, 2e-11 at 200, then grows
-about 10× per 20 iterations (1.6e-6 at 300, 0.2 at 500). So the first :data:`MAX_ITERATIONS`
-iterations of a rerun must lie within :data:`RELATIVE` of the committed rows, with ``d`` equal:
-more than 40× the largest measured cross-build difference there, and 10⁶× below the smallest
-change of behaviour tested (``tests/test_results.py``). A longer run can only be compared
-statistically, over seeds (README, "Reproducibility").
+on in the last bits, and the learner amplifies that (the measured growth: docs/reproducibility.md).
+So the first :data:`MAX_ITERATIONS` iterations of a rerun must lie within :data:`RELATIVE` of the
+committed rows, with ``d`` equal: far above the measured cross-build difference there, and far
+below the smallest change of behaviour tested (``tests/test_results.py``). A longer run can only
+be compared statistically, over seeds (README, "Reproducibility").
 
 :data:`SUBSET` is what ``python -m ptl_mj.verify`` retrains by default: the four methods' seed
 0 of ``results/paper``, :data:`DEFAULT_ITERATIONS` iterations each (about a minute for the four).
