@@ -188,6 +188,8 @@ def on_model(model, **task):
     pytest.param(lambda: small(duration=0.1, task={"initial_d": 50, **READINGS}), id="arm-readings"),
     pytest.param(lambda: on_model("arm26"), id="arm26"),
     pytest.param(lambda: on_model(str(OWN), goal_joint_angles=[0.8]), id="own"),
+    pytest.param(lambda: on_model("arm26", directions="posture"), id="arm26-posture-directions"),
+    pytest.param(lambda: on_model("arm26", directions="strength"), id="arm26-strength-directions"),
 ])
 def test_fast_loop_is_step_for_step_identical_to_env_step(cfg):
     """The compiled episode against the Python loop through dm_control's ``env.step``, on every kind of model."""

@@ -61,17 +61,18 @@ from ptl_mj.suite.step import MUJOCO_WARNING, MUSCLE_ERROR, NOT_FINITE, OK, Arm,
 FAULTS = {MUSCLE_ERROR: "muscle_state", NOT_FINITE: "not_finite", MUJOCO_WARNING: "mujoco_warning"}
 ADDRESSES = np.dtype([(name, np.int64) for name in (
     "model", "data", "qpos", "qvel", "ctrl", "act", "length", "userdata", "warning", "target", "target_velocity",
-    "theta", "theta_dot", "band_low", "band_high", "sensor", "execution", "actions")])
+    "theta", "theta_dot", "band_low", "band_high", "sensor", "execution", "actions", "ten_J")])
 """A row of the per-arm address table: sub-env i's ``mjModel``/``mjData``, its ``mjData`` arrays and
 its episode's arrays (:class:`ptl_mj.suite.reach.EpisodeArrays`, a noise that is off: 0), and the
 actions it recorded (``ReachEnv.episode_actions``)."""
-Sizes = namedtuple("Sizes", "steps nq nv nu na nuserdata nwarning wstride")
+Sizes = namedtuple("Sizes", "steps nq nv nu na nuserdata nwarning wstride nJten")
 """The arrays' lengths (shared by every arm: one model, one task); ``wstride`` the warning counters' stride."""
 Settings = namedtuple("Settings", "symmetric reward repeat two_link upper fore")
 """``ReachEnv``'s: actions in [-1, 1], the reward (an index of :data:`~ptl_mj.gym.env.REWARDS`),
 ``action_repeat``, whether the hand error is the two-link arm's (link lengths ``upper``, ``fore``)."""
 Batch = namedtuple("Batch", "yield_fn active table sizes settings muscles scoring layout step1 step2 qadr dadr "
-                            "actions mapped applied errors t force obs reward truncated tracking hand evaluation status")
+                            "actions mapped applied errors t force obs reward truncated tracking hand evaluation status "
+                            "directions")
 """Everything a step of the batch reads and writes: the helpers' ``sched_yield``, the arms
 stepped, the address table (:data:`ADDRESSES`), :data:`Sizes`, :data:`Settings`, the records of
 :func:`ptl_mj.suite.step.arm_step` that every arm shares, and the per-arm buffers (row i arm i)."""
@@ -205,7 +206,8 @@ def _step_env(i, b):
     arm = Arm(b.step1, b.step2, row.model, row.data, carray(_f64(row.qpos), (sz.nq,)),
               carray(_f64(row.qvel), (sz.nv,)), carray(_f64(row.ctrl), (sz.nu,)), carray(_f64(row.act), (sz.na,)),
               carray(_f64(row.length), (sz.nu,)), carray(_f64(row.userdata), (sz.nuserdata,)),
-              carray(_i32(row.warning), (sz.nwarning * sz.wstride,))[::sz.wstride], b.qadr, b.dadr)
+              carray(_i32(row.warning), (sz.nwarning * sz.wstride,))[::sz.wstride], b.qadr, b.dadr,
+              carray(_f64(row.ten_J), (sz.nJten,)))
     ep = Episode(carray(_f64(row.target), (steps + 1, nj)), carray(_f64(row.target_velocity), (steps + 1, nj)),
                  carray(_f64(row.theta), (steps + 1, nj)), carray(_f64(row.theta_dot), (steps + 1, nj)),
                  carray(_f64(row.band_low), (steps + 1, nj)), carray(_f64(row.band_high), (steps + 1, nj)),
@@ -220,7 +222,7 @@ def _step_env(i, b):
             a = (a + 1.0) * 0.5
         recorded[t, k] = a
         u[k] = a
-    out = arm_step.Buffers(b.force[i], b.applied[i], b.evaluation[i], b.obs[i], b.errors[i])
+    out = arm_step.Buffers(b.force[i], b.applied[i], b.evaluation[i], b.obs[i], b.errors[i], b.directions[i])
     status = arm_step.arm_step(arm, b.muscles, ep, b.scoring, b.layout, t, u, out)
     t += 1
     b.t[i] = t
@@ -316,7 +318,8 @@ def _borrowed(b):
     return Batch(b.yield_fn, v(b.active), b.table, b.sizes, b.settings, arm_step.borrowed_muscles(b.muscles),
                  arm_step.borrowed_scoring(b.scoring), arm_step.borrowed_layout(b.layout), b.step1, b.step2,
                  v(b.qadr), v(b.dadr), v(b.actions), v(b.mapped), v(b.applied), v(b.errors), v(b.t), v(b.force),
-                 v(b.obs), v(b.reward), v(b.truncated), v(b.tracking), v(b.hand), v(b.evaluation), v(b.status))
+                 v(b.obs), v(b.reward), v(b.truncated), v(b.tracking), v(b.hand), v(b.evaluation), v(b.status),
+                 v(b.directions))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -563,7 +566,7 @@ class ReachVectorEnv(VectorEnv):
             raise ValueError("reward='hand' with action_repeat > 1 needs a two-link arm (the paper arm's): "
                              "this model's hand is computed outside the compiled step")
         self._sizes = Sizes(self._steps, m.nq, m.nv, m.nu, m.na, m.nuserdata, warnings.shape[0],
-                            warnings.strides[0] // warnings.itemsize)
+                            warnings.strides[0] // warnings.itemsize, physics.data.ptr.ten_J.shape[0])
         self._settings = Settings(bool(first.symmetric_actions), REWARDS.index(first.reward_name),
                                   self.action_repeat, two_link, *(first.link_lengths if two_link else (0.0, 0.0)))
         self._muscles = arm_step.muscles_record(physics)
@@ -603,7 +606,8 @@ class ReachVectorEnv(VectorEnv):
                             self._muscles, self._scoring, self._layout, step1, step2, self._qadr, self._dadr, self._u,
                             np.zeros((n, nm)), np.zeros((n, nm)), np.zeros((n, 2, nj)), self._t, self._force,
                             self._obs, self._reward,
-                            self._truncated, self._tracking, self._hand, self._evaluation, self._status)
+                            self._truncated, self._tracking, self._hand, self._evaluation, self._status,
+                            np.zeros((n, nm, nj)))
         self._helpers = None
         if self.num_threads > 1:
             self._helpers = _Helpers(self.num_threads - 1, self._control, self._bounds, self._batch, HELPER_POLLS)
@@ -626,6 +630,7 @@ class ReachVectorEnv(VectorEnv):
                             "theta_dot", "band_low", "band_high", "actions"), arrays):
             row[name] = a.ctypes.data
         row["warning"] = d.warning.number.ctypes.data
+        row["ten_J"] = d.ten_J.ctypes.data
         noise = []
         for name, a in (("sensor", ep.sensor), ("execution", ep.execution)):
             if a is None:

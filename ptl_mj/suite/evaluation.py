@@ -26,6 +26,13 @@ import numba
 import numpy as np
 
 ACTIONS = ("increase", "decrease")
+DIRECTIONS = ("fixed", "posture", "strength")
+"""Which w_ij the evaluation uses (the task keyword ``directions``): ``fixed``, r_i(θ*)/‖r_i(θ*)‖ at
+the middle of the joint ranges (:func:`muscle_directions`); ``posture``, r_i(θ)/‖r_i(θ)‖ at the
+current posture, every step; ``strength``, F0_i·r_i(θ)/max_k F0_k·‖r_k(θ)‖, every step: the muscles'
+torque directions with their relative strengths kept. On an arm whose muscles each cross one joint
+and keep the sign of their moment arm (the paper arm) ``fixed`` and ``posture`` are the same bits."""
+POSTURE, STRENGTH = 1, 2  # the kinds :func:`posture_directions` computes (0: fixed)
 
 
 def muscle_directions(physics, posture=None) -> np.ndarray:
@@ -107,6 +114,59 @@ class Evaluation:
         out = np.empty((w.shape[0], 2))
         evaluate_directed(np.asarray(angle_error, float), np.asarray(velocity_error, float), w, self.params, out)
         return out
+
+
+def direction_tables(physics):
+    """The model's static arrays :func:`posture_directions` reads: (tendons (N,), the coordinate of each
+    dof (nv,; −1: none), the number of joints of each coordinate (M,), spans (N, M) as float, F0 (N,),
+    ``ten_J``'s row counts, row addresses and column indices)."""
+    m, ids = physics.model.ptr, physics.model_ids
+    coordinate = np.full(m.nv, -1, dtype=np.int64)
+    for j, dofs in enumerate(ids.dof):
+        coordinate[dofs] = j
+    count = np.array([len(d) for d in ids.dof], dtype=np.float64)
+    f0 = np.ascontiguousarray(m.actuator_dynprm[ids.muscles, 0], dtype=np.float64)
+    return (np.asarray(ids.tendons, dtype=np.int64), coordinate, count, physics.muscle_spans().astype(np.float64), f0,
+            np.asarray(m.ten_J_rownnz, dtype=np.int64), np.asarray(m.ten_J_rowadr, dtype=np.int64),
+            np.asarray(m.ten_J_colind, dtype=np.int64))
+
+
+@numba.njit(cache=True, nogil=True)
+def posture_directions(kind, ten_j, tables, out):
+    """The (N, M) directions ``out`` of kind :data:`POSTURE` or :data:`STRENGTH` (:data:`DIRECTIONS`)
+    at the pose whose sparse tendon Jacobian is ``ten_j`` (``mjData.ten_J`` after ``mj_fwdPosition``);
+    ``tables`` is :func:`direction_tables`. r_ij = −Σ J[tendon_i, dof]/(joints of j) over the dofs
+    of coordinate j, as :func:`ptl_mj.physics.model.moment_arms`; a muscle with no moment arm at the
+    pose gets w_i = 0 (it can remove no error there)."""
+    tendons, coordinate, count, spans, f0, rownnz, rowadr, colind = tables
+    n, joints = out.shape
+    out[:] = 0.0
+    for i in range(n):
+        row = tendons[i]
+        for q in range(rowadr[row], rowadr[row] + rownnz[row]):
+            j = coordinate[colind[q]]
+            if j >= 0:
+                out[i, j] += ten_j[q]
+        for j in range(joints):
+            out[i, j] = -out[i, j] / count[j] if spans[i, j] != 0.0 else 0.0
+    if kind == STRENGTH:
+        top = 0.0
+        for i in range(n):
+            norm = 0.0
+            for j in range(joints):
+                norm += out[i, j] * out[i, j]
+            top = max(top, f0[i] * math.sqrt(norm))
+        for i in range(n):
+            for j in range(joints):
+                out[i, j] = f0[i] * out[i, j] / top if top > 0.0 else 0.0
+        return
+    for i in range(n):
+        norm = 0.0
+        for j in range(joints):
+            norm += out[i, j] * out[i, j]
+        norm = math.sqrt(norm)
+        for j in range(joints):
+            out[i, j] = out[i, j] / norm if norm > 0.0 else 0.0
 
 
 @numba.njit(cache=True, nogil=True)

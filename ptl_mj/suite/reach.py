@@ -50,7 +50,7 @@ from dm_control.suite import base
 from dm_env import specs
 
 from ptl_mj import resources
-from ptl_mj.suite.evaluation import Evaluation, muscle_directions
+from ptl_mj.suite.evaluation import DIRECTIONS, Evaluation, direction_tables, muscle_directions, posture_directions
 from ptl_mj.suite.kinematics import check_in_range
 from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
 from ptl_mj.suite.observation import observation_sizes
@@ -212,7 +212,7 @@ def make_environment(load, start, kw: dict, default_goal=None) -> Environment:
         _argument("goal_joint_angles" if goal_angles is not None else "goal", check_can_hold, physics, goal)
         random = kw.pop("random")
         task = Reach(start=start, goal=goal, timestep=TIMESTEP, evaluation=evaluation, directions=directions,
-                     settings=TaskConfig(**kw), random=random)
+                     settings=TaskConfig(**kw), random=random, tables=direction_tables(physics))
         return Environment(physics, task, **env_kwargs)
     except Exception:
         physics.free()
@@ -265,9 +265,11 @@ class EpisodeArrays:
 class Reach(base.Task):
     """Point-to-point reach from ``start`` to ``goal`` (rad) with phased targets; see the module doc."""
 
-    def __init__(self, *, start, goal, timestep, evaluation, directions, settings: TaskConfig, random):
+    def __init__(self, *, start, goal, timestep, evaluation, directions, settings: TaskConfig, random, tables=None):
         """``start`` and ``goal`` in rad, ``timestep`` in s, ``evaluation`` an :class:`Evaluation`,
         ``directions`` the model's (N, M) :func:`~ptl_mj.suite.evaluation.muscle_directions`,
+        ``tables`` the model's :func:`~ptl_mj.suite.evaluation.direction_tables` (needed unless
+        ``settings.directions`` is ``"fixed"``),
         ``settings`` the task's :class:`~ptl_mj.suite.task_config.TaskConfig` (its duration, phase and
         noise fields and the readings are read here, as :func:`ptl_mj.suite.ptl_arm.reach_stable`
         describes them), ``random`` a seed or ``RandomState`` for the noise.
@@ -297,6 +299,13 @@ class Reach(base.Task):
             if value not in READINGS[key]:
                 raise TaskArgumentError(key, f"{key} must be one of {', '.join(map(repr, READINGS[key]))}, "
                                              f"got {value!r}")
+        if settings.directions not in DIRECTIONS:
+            raise TaskArgumentError("directions", f"directions must be one of {', '.join(map(repr, DIRECTIONS))}, "
+                                                  f"got {settings.directions!r}")
+        if settings.directions != DIRECTIONS[0] and tables is None:
+            raise TaskArgumentError("directions", f"directions={settings.directions!r} needs the model's tables")
+        self.direction_kind = DIRECTIONS.index(settings.directions)
+        self.direction_tables = tables
         if error_signal == "region" and not phased:
             raise TaskArgumentError("error_signal", "error_signal='region' needs phased targets (phased=True): "
                                     "with d = 1 the region between θ and θ_T is empty")
@@ -309,6 +318,7 @@ class Reach(base.Task):
         self.evaluation = evaluation
         self.directions = np.array(directions, float)
         self.muscles, self.joints = self.directions.shape
+        self._posture_directions = np.zeros_like(self.directions)
         if self.start.shape != (self.joints,) or self.goal.shape != (self.joints,):
             raise ValueError(f"start and goal need {self.joints} joint angles, got {self.start.shape}, "
                              f"{self.goal.shape}")
@@ -457,8 +467,13 @@ class Reach(base.Task):
     def get_reward(self, physics):
         t = self._t
         ep, theta = self._episode, self._theta[t]
+        directions = self.directions
+        if self.direction_kind:  # the current posture's (evaluation.DIRECTIONS), as the compiled step
+            posture_directions(self.direction_kind, physics.data.ptr.ten_J, self.direction_tables,
+                               self._posture_directions)
+            directions = self._posture_directions
         return self.evaluation.rewards(np.minimum(np.maximum(theta, ep.band_low[t]), ep.band_high[t]) - theta,
-                                       self._target_velocity[t] - self._theta_dot[t], self.directions)
+                                       self._target_velocity[t] - self._theta_dot[t], directions)
 
     def get_termination(self, physics):
         return 1.0 if self._t >= self.steps else None

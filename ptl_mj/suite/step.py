@@ -38,7 +38,7 @@ from numba.core.extending import intrinsic
 
 from ptl_mj.physics.actuation import tendon_forces_at
 from ptl_mj.physics.muscle import DYNPRM_FIELDS
-from ptl_mj.suite.evaluation import evaluate_directed
+from ptl_mj.suite.evaluation import direction_tables, evaluate_directed, posture_directions
 from ptl_mj.suite.kinematics import call_model_data, libmujoco
 from ptl_mj.suite.observation import OBSERVATION_KEYS
 
@@ -49,23 +49,27 @@ OK, MUSCLE_ERROR, NOT_FINITE, MUJOCO_WARNING = 0, 1, 2, 3
  TENDON_FORCE) = range(len(OBSERVATION_KEYS))  # an Observation's offsets, by key
 _A_MIN = DYNPRM_FIELDS.index("minimum_activation")  # its column of actuator_dynprm
 
-Arm = namedtuple("Arm", "step1 step2 model data qpos qvel ctrl act length userdata warnings qadr dadr")
+Arm = namedtuple("Arm", "step1 step2 model data qpos qvel ctrl act length userdata warnings qadr dadr ten_J")
 """MuJoCo: the addresses of ``mj_step1``/``mj_step2`` (0: no physics step, for timing the rest of
 the step) and of ``mjModel``/``mjData``, ``mjData``'s
 arrays (``warnings``: the warning counters ``mjData.warning.number``), and the (M, G) qpos and dof
-addresses of each joint coordinate's joints (−1 past its last)."""
+addresses of each joint coordinate's joints (−1 past its last), and the sparse tendon Jacobian's
+values ``mjData.ten_J``."""
 Muscles = namedtuple("Muscles", "ids dyntype dynprm biasprm actadr")
 """The N muscles' actuator ids and every actuator's parameters (:func:`~ptl_mj.physics.actuation.tendon_forces_at`)."""
 Episode = namedtuple("Episode", "target target_velocity theta theta_dot band_low band_high sensor execution")
 """The task's per-step arrays (:class:`ptl_mj.suite.reach.EpisodeArrays`); a noise that is off: (0, ·)."""
-Scoring = namedtuple("Scoring", "directions evaluation v forces")
-"""The muscles' (N, M) directions, the evaluation's (p, m, k, e0, κ), execution noise's v, and
+Scoring = namedtuple("Scoring", "directions evaluation v forces kind tables")
+"""The muscles' (N, M) fixed directions, the evaluation's (p, m, k, e0, κ), execution noise's v,
+the kind of directions (0: the fixed ones; else :data:`ptl_mj.suite.evaluation.POSTURE` or
+``STRENGTH``, computed each step from ``tables``, :func:`~ptl_mj.suite.evaluation.direction_tables`), and
 ``forces``: whether the step computes the new state's tendon forces (needed by the noise or the observation)."""
-Buffers = namedtuple("Buffers", "force applied evaluation obs errors")
+Buffers = namedtuple("Buffers", "force applied evaluation obs errors directions")
 """What a step writes: ``force`` (nu,) every actuator's tendon force at the current state, then
 (with ``Scoring.forces``) at the new one; ``applied`` (N,) the excitation applied (clipped, with
 noise); ``evaluation`` (N, 2) eq. 20-21; ``obs`` the observation in its :data:`Observation`
-layout; ``errors`` (2, M) scratch (the angle and velocity errors evaluated)."""
+layout; ``errors`` (2, M) scratch (the angle and velocity errors evaluated); ``directions`` (N, M)
+the current posture's directions (when ``Scoring.kind`` asks for them)."""
 Observation = namedtuple("Observation", "offsets scales")
 """Where each entry of :data:`~ptl_mj.suite.observation.OBSERVATION_KEYS` goes in the flat
 observation (−1: left out) and each element's factor (1.0 leaves it unchanged, exactly)."""
@@ -110,7 +114,11 @@ def arm_step(arm, mus, ep, scoring, layout, t, u, out):
     for j in range(n_jnt):
         angle_err[j] = min(max(theta[k, j], ep.band_low[k, j]), ep.band_high[k, j]) - theta[k, j]
         velocity_err[j] = ep.target_velocity[k, j] - theta_dot[k, j]
-    evaluate_directed(angle_err, velocity_err, scoring.directions, scoring.evaluation, out.evaluation)
+    if scoring.kind != 0:
+        posture_directions(scoring.kind, arm.ten_J, scoring.tables, out.directions)
+        evaluate_directed(angle_err, velocity_err, out.directions, scoring.evaluation, out.evaluation)
+    else:
+        evaluate_directed(angle_err, velocity_err, scoring.directions, scoring.evaluation, out.evaluation)
     off, sc = layout.offsets, layout.scales
     sensed = ep.sensor.shape[0] > 0
     for j in range(n_jnt):
@@ -174,7 +182,7 @@ def borrowed_arm(arm):
     warnings = carray(_data(w), (w.shape[0] * stride,))[::stride]
     return Arm(arm.step1, arm.step2, arm.model, arm.data, borrowed(arm.qpos), borrowed(arm.qvel), borrowed(arm.ctrl),
                borrowed(arm.act), borrowed(arm.length), borrowed(arm.userdata), warnings, borrowed(arm.qadr),
-               borrowed(arm.dadr))
+               borrowed(arm.dadr), borrowed(arm.ten_J))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -194,7 +202,11 @@ def borrowed_muscles(mus):
 @numba.njit(cache=True, nogil=True)
 def borrowed_scoring(scoring):
     """:data:`Scoring` ``scoring`` with borrowed views (:func:`borrowed`)."""
-    return Scoring(borrowed(scoring.directions), borrowed(scoring.evaluation), scoring.v, scoring.forces)
+    t = scoring.tables
+    tables = (borrowed(t[0]), borrowed(t[1]), borrowed(t[2]), borrowed(t[3]), borrowed(t[4]), borrowed(t[5]),
+              borrowed(t[6]), borrowed(t[7]))
+    return Scoring(borrowed(scoring.directions), borrowed(scoring.evaluation), scoring.v, scoring.forces,
+                   scoring.kind, tables)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -207,13 +219,14 @@ def borrowed_layout(layout):
 def borrowed_buffers(out):
     """:data:`Buffers` ``out`` with borrowed views (:func:`borrowed`)."""
     return Buffers(borrowed(out.force), borrowed(out.applied), borrowed(out.evaluation), borrowed(out.obs),
-                   borrowed(out.errors))
+                   borrowed(out.errors), borrowed(out.directions))
 
 
 def new_buffers(nu: int, muscles: int, joints: int, size: int) -> Buffers:
     """Zeroed :data:`Buffers` for a model of ``nu`` actuators, N ``muscles``, M ``joints`` and an
     observation of ``size`` elements."""
-    return Buffers(np.zeros(nu), np.zeros(muscles), np.zeros((muscles, 2)), np.zeros(size), np.zeros((2, joints)))
+    return Buffers(np.zeros(nu), np.zeros(muscles), np.zeros((muscles, 2)), np.zeros(size), np.zeros((2, joints)),
+                   np.zeros((muscles, joints)))
 
 
 # -- the records, from a Physics and a task
@@ -239,7 +252,7 @@ def arm_record(physics) -> Arm:
     """The :data:`Arm` record of ``physics`` (its arrays viewed, not copied)."""
     m, d = physics.model.ptr, physics.data.ptr
     return Arm(*mj_step_addresses(), m._address, d._address, d.qpos, d.qvel, d.ctrl, d.act, d.actuator_length,
-               d.userdata, d.warning.number, *coordinate_addresses(physics))
+               d.userdata, d.warning.number, *coordinate_addresses(physics), d.ten_J)
 
 
 def muscles_record(physics) -> Muscles:
@@ -252,8 +265,12 @@ def muscles_record(physics) -> Muscles:
 def scoring_record(task, forces: bool) -> Scoring:
     """The :data:`Scoring` record of a :class:`~ptl_mj.suite.reach.Reach` task."""
     v = task.execution_noise.v if task.execution_noise else 0.0
+    tables = task.direction_tables
+    if tables is None:  # (fixed directions: never read, typed alike)
+        tables = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 0)), np.zeros(0),
+                  np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64))
     return Scoring(np.ascontiguousarray(task.directions, dtype=np.float64), task.evaluation.params, float(v),
-                   bool(forces))
+                   bool(forces), int(task.direction_kind), tables)
 
 
 def episode_record(episode) -> Episode:

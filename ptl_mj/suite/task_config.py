@@ -17,7 +17,7 @@ import dataclasses
 import inspect
 from typing import Callable
 
-from ptl_mj.suite.evaluation import Evaluation
+from ptl_mj.suite.evaluation import DIRECTIONS, Evaluation
 from ptl_mj.suite.noise import ExecutionNoise, SensorNoise
 from ptl_mj.suite.phased import STAIRCASES
 
@@ -60,6 +60,7 @@ class TaskConfig:
     progress_error: str = READINGS["progress_error"][0]
     error_signal: str = READINGS["error_signal"][0]
     sensor_count: str = READINGS["sensor_count"][0]
+    directions: str = DIRECTIONS[0]
 
 
 FIELDS = tuple(f.name for f in dataclasses.fields(TaskConfig))
