@@ -53,6 +53,7 @@ KEYWORDS = {
     "progress_error": ("str", "", ""),
     "error_signal": ("str", "", ""),
     "sensor_count": ("str", "", ""),
+    "directions": ("str", "", ""),
     "random": ("int, RandomState or None", "", ""),
     "environment_kwargs": ("dict or None", "", ""),
 }

@@ -65,6 +65,9 @@ reach_stable = SUITE.add("paper")(task_factory("reach_stable", DEFAULTS, KEYS, _
       kappa: velocity weight κ in s of the tracking error e = (θ_T − θ) + κ(θ̇_T − θ̇).
       staircase, progress_error, error_signal, sensor_count: the paper's open readings (docs/method.md#readings),
         each with the literal reading as default; see :data:`READINGS` and :class:`Reach`.
+      directions: the evaluation's muscle directions (docs/evaluation_multijoint.md): "fixed" at the
+        middle of the joint ranges, "posture" the current posture's unit moment arms every step,
+        "strength" its torque directions with the muscles' relative strengths.
       config: every other task keyword as one :class:`~ptl_mj.suite.task_config.TaskConfig` record
         (None: :data:`DEFAULTS`); a keyword given beside it overrides its field.
       random: seed or ``numpy.random.RandomState`` for the noise.
