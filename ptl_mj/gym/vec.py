@@ -71,7 +71,8 @@ Settings = namedtuple("Settings", "symmetric reward repeat two_link upper fore")
 """``ReachEnv``'s: actions in [-1, 1], the reward (an index of :data:`~ptl_mj.gym.env.REWARDS`),
 ``action_repeat``, whether the hand error is the two-link arm's (link lengths ``upper``, ``fore``)."""
 Batch = namedtuple("Batch", "yield_fn active table sizes settings muscles scoring layout step1 step2 qadr dadr "
-                            "actions mapped applied errors t force obs reward truncated tracking hand evaluation status")
+                            "actions mapped applied errors t force obs reward truncated tracking hand evaluation "
+                            "status")
 """Everything a step of the batch reads and writes: the helpers' ``sched_yield``, the arms
 stepped, the address table (:data:`ADDRESSES`), :data:`Sizes`, :data:`Settings`, the records of
 :func:`ptl_mj.suite.step.arm_step` that every arm shares, and the per-arm buffers (row i arm i)."""

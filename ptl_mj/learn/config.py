@@ -50,7 +50,8 @@ DEFAULTS = {
     },
 }
 TASKS = suite.TASKS_BY_DOMAIN["ptl_arm"]  # every model's tasks have these names
-_NOT_IN_TASK_TABLE = ("config", "phased", "random", "environment_kwargs", "model")  # the record; set by the method, the seed, the model
+# not [task] keys: the record the keys fill; set by the method, the seed, the model
+_NOT_IN_TASK_TABLE = ("config", "phased", "random", "environment_kwargs", "model")
 
 
 def _task_defaults(model: str = "arm") -> dict:

@@ -17,7 +17,7 @@ from ptl_mj.physics import model
 from ptl_mj.suite import ptl_arm
 from ptl_mj.suite.bodies import ModelPhysics
 from ptl_mj.suite.reach import make_environment
-from ptl_mj.suite.task_config import TaskConfig, task_factory
+from ptl_mj.suite.task_config import TaskConfig, task_keywords, task_settings
 
 SUITE = containers.TaggedTasks()
 MODEL = "arm26"
@@ -40,20 +40,21 @@ def _make(start, kw):
     return make_environment(_load, start, kw)
 
 
-def _stable(kw):
-    return _make(STABLE_START, kw)
-
-
-def _unstable(kw):
-    return _make(UNSTABLE_START, kw)
-
-
-reach_stable = SUITE.add("arm26")(task_factory("reach_stable", DEFAULTS, ptl_arm.KEYS, _stable, """Reach from the rest posture :data:`STABLE_START` to :data:`GOAL_JOINT_ANGLES`; arguments
+@SUITE.add("arm26")
+@task_keywords(DEFAULTS, ptl_arm.KEYS)
+def reach_stable(config: TaskConfig | None = None, *, random=None, environment_kwargs=None, **keywords):
+    """Reach from the rest posture :data:`STABLE_START` to :data:`GOAL_JOINT_ANGLES`; arguments
     as :func:`ptl_mj.suite.ptl_arm.reach_stable`'s, ``goal`` the hand's (x, y, z) in m (then set
-    ``goal_joint_angles=None``)."""))
+    ``goal_joint_angles=None``)."""
+    return _make(STABLE_START, task_settings(reach_stable, config, keywords, random, environment_kwargs))
 
-reach_unstable = SUITE.add("arm26")(task_factory("reach_unstable", DEFAULTS, ptl_arm.KEYS, _unstable, """Reach from :data:`UNSTABLE_START` at rest with muscles at minimum activation, where gravity
-    accelerates the arm; arguments as :func:`reach_stable`'s."""))
+
+@SUITE.add("arm26")
+@task_keywords(DEFAULTS, ptl_arm.KEYS)
+def reach_unstable(config: TaskConfig | None = None, *, random=None, environment_kwargs=None, **keywords):
+    """Reach from :data:`UNSTABLE_START` at rest with muscles at minimum activation, where gravity
+    accelerates the arm; arguments as :func:`reach_stable`'s."""
+    return _make(UNSTABLE_START, task_settings(reach_unstable, config, keywords, random, environment_kwargs))
 
 
 assert ptl_arm.TIMESTEP == 0.001  # models/arm26.xml's timestep (checked when a task is built)

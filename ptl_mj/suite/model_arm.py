@@ -19,7 +19,7 @@ from dm_control.utils import containers
 from ptl_mj.physics import model as models
 from ptl_mj.suite.bodies import ModelPhysics
 from ptl_mj.suite.reach import TaskArgumentError, joint_angles_argument, make_environment
-from ptl_mj.suite.task_config import FIELDS, TaskConfig, task_factory
+from ptl_mj.suite.task_config import FIELDS, TaskConfig, task_keywords, task_settings
 
 SUITE = containers.TaggedTasks()
 DEFAULTS = TaskConfig(goal_joint_angles=())  # a model file's task defaults: the goal must be given
@@ -30,13 +30,18 @@ def _unset(value):
     return value is None or (isinstance(value, (list, tuple)) and len(value) == 0)
 
 
-reach_stable = SUITE.add("model")(task_factory(
-    "reach_stable", DEFAULTS, KEYS, lambda kw: _make(kw, required_start=False),
-    """Reach from ``start`` (default: θ = 0 within the joint ranges) at rest; see the module doc."""))
+@SUITE.add("model")
+@task_keywords(DEFAULTS, KEYS)
+def reach_stable(config: TaskConfig | None = None, *, random=None, environment_kwargs=None, **keywords):
+    """Reach from ``start`` (default: θ = 0 within the joint ranges) at rest; see the module doc."""
+    return _make(task_settings(reach_stable, config, keywords, random, environment_kwargs), required_start=False)
 
-reach_unstable = SUITE.add("model")(task_factory(
-    "reach_unstable", DEFAULTS, KEYS, lambda kw: _make(kw, required_start=True),
-    """Reach from ``start`` (needed) at rest with muscles at minimum activation; see the module doc."""))
+
+@SUITE.add("model")
+@task_keywords(DEFAULTS, KEYS)
+def reach_unstable(config: TaskConfig | None = None, *, random=None, environment_kwargs=None, **keywords):
+    """Reach from ``start`` (needed) at rest with muscles at minimum activation; see the module doc."""
+    return _make(task_settings(reach_unstable, config, keywords, random, environment_kwargs), required_start=True)
 
 
 def _make(kw, required_start):

@@ -2,8 +2,8 @@
 two joints), with phased targets and biological noise.
 
 The task, its observation, action and reward are :class:`ptl_mj.suite.reach.Reach`'s (see that
-module); here are the paper arm's task factories (made by
-:func:`ptl_mj.suite.task_config.task_factory`: a :class:`~ptl_mj.suite.task_config.TaskConfig`
+module); here are the paper arm's task factories (with
+:func:`ptl_mj.suite.task_config.task_keywords`: a :class:`~ptl_mj.suite.task_config.TaskConfig`
 record or keywords) and its defaults: the goal and the two starts. The arm's physics is
 :class:`ptl_mj.suite.bodies.Physics`.
 """
@@ -21,7 +21,7 @@ from ptl_mj.suite.reach import (BYTES_PER_STEP, READINGS, TIMESTEP, Environment,
                                 make_environment)
 from ptl_mj.suite.statics import check_can_hold, holding_activations  # noqa: F401 (re-exported)
 from ptl_mj.suite.task_config import (DURATION, EXECUTION_NOISE, FIELDS, MODEL_FILE_ONLY,  # noqa: F401
-                                      PHASE_FACTOR, SENSOR_NOISE, TaskConfig, task_factory)
+                                      PHASE_FACTOR, SENSOR_NOISE, TaskConfig, task_keywords, task_settings)
 
 SUITE = containers.TaggedTasks()
 
@@ -37,19 +37,13 @@ def _make(start, kw: dict) -> Environment:
     return make_environment(lambda: arm.load_physics(cls=Physics), start, kw, default_goal=GOAL)
 
 
-def _stable(kw: dict) -> Environment:
-    return _make(_STABLE_START, kw)
+@SUITE.add("paper")
+@task_keywords(DEFAULTS, KEYS)
+def reach_stable(config: TaskConfig | None = None, *, random=None, environment_kwargs=None, **keywords) -> Environment:
+    """Reach from hanging at rest, θ = (0, 0) (the paper's main experiment, Fig. 10).
 
-
-def _unstable(kw: dict) -> Environment:
-    return _make(_UNSTABLE_START, kw)
-
-
-reach_stable = SUITE.add("paper")(task_factory("reach_stable", DEFAULTS, KEYS, _stable, """Reach from hanging at rest, θ = (0, 0) (the paper's main experiment, Fig. 10).
-
-    ``reach_stable(config=None, *, random=None, environment_kwargs=None, **keywords)``: the settings
-    are ``config`` (a :class:`~ptl_mj.suite.task_config.TaskConfig`; default :data:`DEFAULTS`), each
-    keyword overriding its field.
+    The settings are ``config`` (a :class:`~ptl_mj.suite.task_config.TaskConfig`; default
+    :data:`DEFAULTS`), each keyword overriding its field.
 
     Args:
       duration: reach time t_f in s; T = duration / 1 ms steps per episode.
@@ -69,7 +63,14 @@ reach_stable = SUITE.add("paper")(task_factory("reach_stable", DEFAULTS, KEYS, _
         (None: :data:`DEFAULTS`); a keyword given beside it overrides its field.
       random: seed or ``numpy.random.RandomState`` for the noise.
       environment_kwargs: passed to ``dm_control.rl.control.Environment``.
-    """))
+    """
+    return _make(_STABLE_START, task_settings(reach_stable, config, keywords, random, environment_kwargs))
 
-reach_unstable = SUITE.add("paper")(task_factory("reach_unstable", DEFAULTS, KEYS, _unstable, """Reach from θ = (1.0, 0.2) rad at rest with muscles at minimum activation, where gravity
-    accelerates the arm (paper Fig. 11). Arguments as :func:`reach_stable`'s."""))
+
+@SUITE.add("paper")
+@task_keywords(DEFAULTS, KEYS)
+def reach_unstable(config: TaskConfig | None = None, *, random=None, environment_kwargs=None,
+                   **keywords) -> Environment:
+    """Reach from θ = (1.0, 0.2) rad at rest with muscles at minimum activation, where gravity
+    accelerates the arm (paper Fig. 11). Arguments as :func:`reach_stable`'s."""
+    return _make(_UNSTABLE_START, task_settings(reach_unstable, config, keywords, random, environment_kwargs))

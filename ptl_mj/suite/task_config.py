@@ -1,5 +1,6 @@
 """One reach task's settings as one record: :class:`TaskConfig`, every task keyword with its
-default written once, and :func:`task_factory`, which makes a domain's task factories from it.
+default written once, and :func:`task_keywords` / :func:`task_settings`, which make a domain's
+task factories take it.
 
 A factory takes the record, the keywords (each overriding the record's field) or both, beside
 dm_control's ``random`` and ``environment_kwargs``::
@@ -66,28 +67,34 @@ FIELDS = tuple(f.name for f in dataclasses.fields(TaskConfig))
 MODEL_FILE_ONLY = ("model", "start")  # the keywords of the tasks on a model given by its file
 
 
-def task_factory(name: str, defaults: TaskConfig, keys: tuple[str, ...], make: Callable, doc: str) -> Callable:
-    """A task factory ``name(config=None, *, random=None, environment_kwargs=None, **keywords)``
-    of the keywords ``keys``: ``make(settings)`` builds the environment from the settings (``keys``
-    of ``config``, else of ``defaults``, each keyword overriding its field) and ``random``,
-    ``environment_kwargs`` (a dict, as the factories' ``locals()`` were)."""
+def task_keywords(defaults: TaskConfig, keys: tuple[str, ...]) -> Callable:
+    """Decorate a task factory ``name(config=None, *, random=None, environment_kwargs=None,
+    **keywords)`` of the keywords ``keys`` with ``defaults``: its signature (``inspect.signature``)
+    then lists every keyword with the domain's default; its body calls :func:`task_settings`."""
 
-    def factory(config: TaskConfig | None = None, *, random=None, environment_kwargs=None, **keywords):
-        if config is not None and not isinstance(config, TaskConfig):
-            raise TypeError(f"{name}(): config must be a TaskConfig, got {type(config).__name__}")
-        for key in keywords:
-            if key not in keys:
-                raise TypeError(f"{name}() got an unexpected keyword argument {key!r}")
-        record = config if config is not None else defaults
-        settings = {key: keywords.get(key, getattr(record, key)) for key in keys}
-        return make({**settings, "random": random, "environment_kwargs": environment_kwargs})
+    def decorate(factory: Callable) -> Callable:
+        kind = inspect.Parameter.KEYWORD_ONLY
+        factory.__signature__ = inspect.Signature(
+            [inspect.Parameter("config", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None)]
+            + [inspect.Parameter(key, kind, default=getattr(defaults, key)) for key in keys]
+            + [inspect.Parameter("random", kind, default=None),
+               inspect.Parameter("environment_kwargs", kind, default=None)])
+        factory.task_defaults, factory.task_keys = defaults, tuple(keys)
+        return factory
 
-    kind = inspect.Parameter.KEYWORD_ONLY
-    factory.__signature__ = inspect.Signature(
-        [inspect.Parameter("config", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None)]
-        + [inspect.Parameter(key, kind, default=getattr(defaults, key)) for key in keys]
-        + [inspect.Parameter("random", kind, default=None), inspect.Parameter("environment_kwargs", kind, default=None)])
-    factory.__name__ = factory.__qualname__ = name
-    factory.__module__ = getattr(make, "__module__", __name__)
-    factory.__doc__ = doc
-    return factory
+    return decorate
+
+
+def task_settings(factory: Callable, config: TaskConfig | None, keywords: dict, random, environment_kwargs) -> dict:
+    """The settings a :func:`task_keywords` factory builds from: its keys of ``config`` (else of its
+    defaults), each keyword overriding its field, with ``random`` and ``environment_kwargs``. An
+    unknown keyword is the ``TypeError`` Python raises; a ``config`` of another type too."""
+    name = factory.__name__
+    if config is not None and not isinstance(config, TaskConfig):
+        raise TypeError(f"{name}(): config must be a TaskConfig, got {type(config).__name__}")
+    for key in keywords:
+        if key not in factory.task_keys:
+            raise TypeError(f"{name}() got an unexpected keyword argument {key!r}")
+    record = config if config is not None else factory.task_defaults
+    settings = {key: keywords.get(key, getattr(record, key)) for key in factory.task_keys}
+    return {**settings, "random": random, "environment_kwargs": environment_kwargs}
