@@ -1,6 +1,8 @@
 """The one module that reaches into libraries' private parts (ptl_mj.libraries): the installed
 versions still have every part it reaches, and each reach does what its caller relies on."""
 
+import pytest
+
 from ptl_mj import libraries
 
 
@@ -8,6 +10,7 @@ def test_the_installed_libraries_have_every_part_we_reach_into():
     assert libraries.check() == []
 
 
+@pytest.mark.slow  # trains SAC and DQN briefly
 def test_sb3_counters_and_saved_tensors_round_trip():
     import gymnasium
     from stable_baselines3 import DQN, SAC
