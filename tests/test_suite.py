@@ -151,7 +151,7 @@ def test_reward_is_the_evaluation_of_the_true_error():
         t = task._t
         true_error = task.trajectories()["target"][t] - environment.physics.joint_angles()
         true_velocity_error = ts.observation["target_velocity"] - environment.physics.joint_velocities()
-        np.testing.assert_allclose(ts.reward, task.evaluation.rewards(true_error, true_velocity_error))
+        np.testing.assert_allclose(ts.reward, task.evaluation.rewards(true_error, true_velocity_error, task.directions))
         # the observation is noisy, the reward is not
         assert not np.allclose(ts.observation["joint_angles"], environment.physics.joint_angles())
     finally:
@@ -283,15 +283,18 @@ def test_evaluation_increases_with_error_and_saturates():
     assert e.maximum / (1 - 0.9) < 1  # representable by sigmoid Q values at γ = 0.9
 
 
+PAPER_ARM = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]  # the paper arm's muscle directions
+
+
 def test_evaluation_rewards_the_action_that_removes_the_error():
     e = Evaluation(kappa=0.0)
-    r = e.rewards([0.025, -0.02], [0.0, 0.0])  # shoulder behind its target, elbow ahead
+    r = e.rewards([0.025, -0.02], [0.0, 0.0], PAPER_ARM)  # shoulder behind its target, elbow ahead
     # flexors: "increase" when the joint must flex; extensors the reverse
     assert r[0, 0] == pytest.approx(e.value(0.025)) and r[0, 1] == e.minimum
     assert r[1, 1] == pytest.approx(e.value(0.025)) and r[1, 0] == e.minimum
     assert r[2, 1] == pytest.approx(e.value(0.02)) and r[2, 0] == e.minimum
     assert r[3, 0] == pytest.approx(e.value(0.02)) and r[3, 1] == e.minimum
-    velocity = Evaluation(kappa=0.5).rewards([0.0, 0.0], [0.1, 0.0])  # must speed up the shoulder
+    velocity = Evaluation(kappa=0.5).rewards([0.0, 0.0], [0.1, 0.0], PAPER_ARM)  # must speed up the shoulder
     assert velocity[0, 0] > velocity[0, 1]
 
 
@@ -369,3 +372,31 @@ def test_register_makes_dm_control_suite_load_work():
         assert environment.reset().step_type == dm_env.StepType.FIRST
     finally:
         environment.physics.free()
+
+
+def test_a_task_record_and_keywords_build_the_same_reach():
+    """``reach_stable(config=TaskConfig(...))`` is the reach the keywords give; a keyword beside the record wins."""
+    import dataclasses
+
+    from ptl_mj.suite import arm26, ptl_arm
+
+    for module in (ptl_arm, arm26):
+        record = dataclasses.replace(module.DEFAULTS, duration=0.05, initial_d=10)
+        by_record = module.reach_stable(config=record, random=3)
+        by_keywords = module.reach_stable(duration=0.05, initial_d=10, random=3)
+        longer = module.reach_stable(record, duration=0.1, random=3)
+        try:
+            assert by_record.task.steps == by_keywords.task.steps == 50 and longer.task.steps == 100
+            a, b = by_record.reset(), by_keywords.reset()
+            u = np.full(by_record.task.muscles, 0.3)
+            for _ in range(5):
+                a, b = by_record.step(u), by_keywords.step(u)
+            for key in a.observation:
+                assert np.array_equal(a.observation[key], b.observation[key]), key
+        finally:
+            for env in (by_record, by_keywords, longer):
+                env.physics.free()
+    with pytest.raises(TypeError, match="'bogus'"):
+        ptl_arm.reach_stable(bogus=1)
+    with pytest.raises(TypeError, match="config must be a TaskConfig"):
+        ptl_arm.reach_stable(config={"duration": 1.0})

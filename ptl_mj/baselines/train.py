@@ -46,7 +46,7 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 
-from ptl_mj import provenance, rundir
+from ptl_mj import libraries, provenance, rundir
 from ptl_mj.baselines import config as configs
 from ptl_mj.files import OutputError, atomic_write, read_text, write_json
 from ptl_mj.gym import ReachEnv
@@ -206,9 +206,9 @@ def save_checkpoint(path, model, vec, rows, d, wall_s: float) -> Path:
     if isinstance(vec, VecNormalize):
         normalizer = {f"{which}_{key}": _tensor(getattr(getattr(vec, f"{which}_rms"), key))
                       for which in ("obs", "ret") for key in ("mean", "var", "count")}
-    variables = {name: getattr(model, name).detach().clone() for name in model._get_torch_save_params()[1]}
+    variables = {name: getattr(model, name).detach().clone() for name in libraries.sb3_saved_tensors(model)}
     state = {"format": FORMAT, "algo": model.__class__.__name__.lower(), "timesteps": int(model.num_timesteps),
-             "n_updates": int(getattr(model, "_n_updates", 0)), "n_calls": int(getattr(model, "_n_calls", 0)),
+             **libraries.sb3_counters(model),
              "params": model.get_parameters(),
              "variables": variables, "normalizer": normalizer, "rows": [dict(r) for r in rows],
              "d": [int(x) for x in d], "wall_s": float(wall_s)}
@@ -276,9 +276,8 @@ def restore(model, vec, state: dict, path) -> None:
     except (ValueError, RuntimeError, KeyError, TypeError, AttributeError) as err:
         raise RunError(f"{path} does not match the run's config.toml ({err})") from None
     model.num_timesteps = state["timesteps"]
-    model._n_updates = int(state["n_updates"])
-    if hasattr(model, "_n_calls"):  # DQN: its target network's update count (checkpoints before it: 0)
-        model._n_calls = int(state.get("n_calls", 0))
+    # DQN's target network's update count: checkpoints before it was saved hold none (0)
+    libraries.set_sb3_counters(model, state["n_updates"], state.get("n_calls", 0))
 
 
 def save_buffer(path, model) -> Path:
@@ -322,20 +321,6 @@ def load_buffer(path, model) -> None:
 
 # -- the run directory
 
-def _differ(a: dict, b: dict) -> list[str]:
-    """Keys whose values differ between two resolved configs, ignoring ``steps`` (a run may be extended)."""
-    out = []
-    for key in sorted(set(a) | set(b)):
-        va, vb = a.get(key), b.get(key)
-        if key == "steps":
-            continue
-        if isinstance(va, dict) and isinstance(vb, dict):
-            out += [f"{key}.{k}" for k in sorted(set(va) | set(vb)) if va.get(k) != vb.get(k)]
-        elif va != vb:
-            out.append(key)
-    return out
-
-
 def derived(out) -> list[Path]:
     """The files that describe a run's result (``evaluation.json``, ``evaluation_d*.json``): removed
     or redone whenever the run changes."""
@@ -353,18 +338,13 @@ def _legacy_error(out: Path) -> RunError | None:
 def prepare_run(out: Path, cfg: dict, resume: bool, force: bool) -> dict | None:
     """Check the run directory before any work, changing nothing; returns the checkpoint to
     resume from (:func:`load_checkpoint`), if any."""
-    if resume and force:
-        raise RunError("--resume and --force exclude each other")
-    if out.exists() and not out.is_dir():
-        raise RunError(f"--out {out} exists and is not a directory")
+    rundir.check_out(out, resume, force)
     state = None
     if resume:
         if not (out / CONFIG).is_file():
             raise RunError(f"nothing to resume: {out} holds no {CONFIG}")
         saved = configs.loads(read_text(out / CONFIG), str(out / CONFIG))
-        differ = _differ(saved, cfg)
-        if differ:
-            raise RunError(f"cannot resume {out}: its config differs in {', '.join(differ)}")
+        rundir.check_same_run(out, saved, cfg, budget="steps")
         if (out / CHECKPOINT).is_file():
             state = load_checkpoint(out / CHECKPOINT)
             done = state["timesteps"] * cfg["baselines"]["action_repeat"]
@@ -380,8 +360,8 @@ def prepare_run(out: Path, cfg: dict, resume: bool, force: bool) -> dict | None:
             if (out / METRICS).is_file() and rundir.read_metrics(out / METRICS):
                 raise RunError(f"cannot resume {out}: {out / METRICS} holds results but there is no "
                                f"{CHECKPOINT}; use --force to train it anew")
-    elif rundir.holds_run(out) and not force:
-        raise RunError(f"{out} already holds a run; pass --resume to continue it or --force to overwrite it")
+    elif not force:
+        rundir.refuse_overwrite(out)
     return state
 
 

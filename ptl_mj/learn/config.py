@@ -25,7 +25,8 @@ from ptl_mj import resources
 from ptl_mj.learn.qnet import QNetConfig
 from ptl_mj import files, suite, typed_config
 from ptl_mj.suite import ptl_arm
-from ptl_mj.typed_config import NOISES, ConfigError, parse_toml, typed
+from ptl_mj.suite.task_config import SEEDS
+from ptl_mj.typed_config import NOISES, ConfigError, typed
 
 METHODS = {  # method: (phased targets, noises)
     "qnet": (False, False),
@@ -49,7 +50,8 @@ DEFAULTS = {
     },
 }
 TASKS = suite.TASKS_BY_DOMAIN["ptl_arm"]  # every model's tasks have these names
-_NOT_IN_TASK_TABLE = ("phased", "random", "environment_kwargs", "model")  # set by the method, the seed, the model
+# not [task] keys: the record the keys fill; set by the method, the seed, the model
+_NOT_IN_TASK_TABLE = ("config", "phased", "random", "environment_kwargs", "model")
 
 
 def _task_defaults(model: str = "arm") -> dict:
@@ -134,7 +136,6 @@ def with_overrides(cfg: dict, overrides: dict, source: str) -> dict:
     return validate(raw, source=source, name=cfg["name"])
 
 
-SEEDS = 2**32  # a seed lies in [0, 2³²): numpy's RandomState takes no other
 NET_BYTES_PER_PARAMETER = 32  # float64 parameters, the checkpoint's copy, and room to spare
 
 
@@ -280,7 +281,7 @@ def qnet_config(cfg: dict) -> QNetConfig:
     N muscles and M joints."""
     q = dict(cfg["qnet"])
     q["hidden"] = tuple(q["hidden"])
-    muscles, joints = model_shape(cfg.get("model", "arm"))
+    muscles, joints = model_shape(typed_config.model_of(cfg))
     q["inputs"] = (5 if cfg["state"]["target_velocity_scale"] > 0 else 4) * joints
     q["outputs"] = 2 * muscles
     return QNetConfig(**q)
@@ -288,7 +289,7 @@ def qnet_config(cfg: dict) -> QNetConfig:
 
 def domain(cfg: dict) -> str:
     """The ``ptl_mj.suite.load`` domain of ``cfg``'s model (a name, or the MJCF path)."""
-    return suite.domain_of(cfg.get("model", "arm"))[0]
+    return suite.domain_of(typed_config.model_of(cfg))[0]
 
 
 def task_kwargs(cfg: dict, seed: int | None = None) -> dict:

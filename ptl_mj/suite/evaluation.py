@@ -26,6 +26,13 @@ import numba
 import numpy as np
 
 ACTIONS = ("increase", "decrease")
+DIRECTIONS = ("fixed", "posture", "strength")
+"""Which w_ij the evaluation uses (the task keyword ``directions``): ``fixed``, r_i(θ*)/‖r_i(θ*)‖ at
+the middle of the joint ranges (:func:`muscle_directions`); ``posture``, r_i(θ)/‖r_i(θ)‖ at the
+current posture, every step; ``strength``, F0_i·r_i(θ)/max_k F0_k·‖r_k(θ)‖, every step: the muscles'
+torque directions with their relative strengths kept. On an arm whose muscles each cross one joint
+and keep the sign of their moment arm (the paper arm) ``fixed`` and ``posture`` are the same bits."""
+POSTURE, STRENGTH = 1, 2  # the kinds :func:`posture_directions` computes (0: fixed)
 
 
 def muscle_directions(physics, posture=None) -> np.ndarray:
@@ -36,6 +43,8 @@ def muscle_directions(physics, posture=None) -> np.ndarray:
     all vanish at θ* is an error naming it."""
     import mujoco
 
+    from ptl_mj.physics.model import moment_arms
+
     m = physics.model.ptr
     theta = np.mean(physics.joint_range(), axis=1) if posture is None else np.asarray(posture, float)
     scratch = mujoco.MjData(m)
@@ -43,29 +52,13 @@ def muscle_directions(physics, posture=None) -> np.ndarray:
     for value, qadr in zip(theta, ids.qpos):
         scratch.qpos[qadr] = value / len(qadr)
     mujoco.mj_fwdPosition(m, scratch)
-    jac = np.zeros((m.ntendon, m.nv))
-    mujoco.mju_sparse2dense(jac, scratch.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
-    r = np.empty((ids.muscles.size, len(ids.dof)))
-    for j, dofs in enumerate(ids.dof):
-        r[:, j] = -jac[ids.tendons][:, dofs].sum(axis=1) / len(dofs)
-    r = np.where(physics.muscle_spans(), r, 0.0)
+    r = np.where(physics.muscle_spans(), moment_arms(m, scratch, ids), 0.0)
     norm = np.sqrt((r * r).sum(axis=1))
     for i, n in enumerate(norm):
         if not (n > 0 and math.isfinite(n)):
             raise ValueError(f"muscle {physics.muscle_names()[i]!r} has no moment arm about any joint at the "
                              f"reference posture {np.round(theta, 4).tolist()} rad: it cannot move the arm there")
     return r / norm[:, None]
-
-
-def paper_arm_directions() -> np.ndarray:
-    """The paper arm's (4, 2) directions: σ_i on joint j(i) (flexors +1, extensors −1), as
-    :func:`muscle_directions` finds them on ``models/arm.xml`` (tested)."""
-    return _PAPER_ARM.copy()
-
-
-# The paper arm's directions, for :func:`evaluate` (the kernel that callers written for the paper
-# arm use, without a directions argument). Every other caller passes the model's own.
-_PAPER_ARM = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,8 +68,7 @@ class Evaluation:
     p, k: dimensionless, > 0; m: 1/rad², > 0; e0: saturation error in rad, > 0;
     kappa: velocity weight κ in s, ≥ 0 (0: angles only).
     Defaults keep E_max = 0.0091 below 1 − γ for γ ≤ 0.99, so sigmoid Q values can represent
-    E/(1 − γ), and make E(e0)/E(0) = 9.1 with m = ln(10)/e0². e0 = 0.03 rad: on 2 s reaches
-    (40 iterations of PTL) it gave a lower error than e0 = 0.05 or 0.1 (6.5 vs 7.3 and 8.4 cm).
+    E/(1 − γ), and make E(e0)/E(0) = 9.1 with m = ln(10)/e0² (why e0 = 0.03 rad: docs/method.md#evaluation).
     """
 
     p: float = 0.0009
@@ -115,13 +107,66 @@ class Evaluation:
         """(p, m, k, e0, κ) for :func:`evaluate` (built once: :meth:`rewards` runs every step)."""
         return np.array([self.p, self.m, self.k, self.e0, self.kappa])
 
-    def rewards(self, angle_error, velocity_error, directions=None) -> np.ndarray:
+    def rewards(self, angle_error, velocity_error, directions) -> np.ndarray:
         """E_{i,a}, shape (N, 2): rows muscles, columns ("increase", "decrease"); ``directions`` the
-        (N, M) :func:`muscle_directions` (None: the paper arm's)."""
-        w = _PAPER_ARM if directions is None else np.asarray(directions, float)
+        (N, M) :func:`muscle_directions`."""
+        w = np.asarray(directions, float)
         out = np.empty((w.shape[0], 2))
         evaluate_directed(np.asarray(angle_error, float), np.asarray(velocity_error, float), w, self.params, out)
         return out
+
+
+def direction_tables(physics):
+    """The model's static arrays :func:`posture_directions` reads: (tendons (N,), the coordinate of each
+    dof (nv,; −1: none), the number of joints of each coordinate (M,), spans (N, M) as float, F0 (N,),
+    ``ten_J``'s row counts, row addresses and column indices)."""
+    m, ids = physics.model.ptr, physics.model_ids
+    coordinate = np.full(m.nv, -1, dtype=np.int64)
+    for j, dofs in enumerate(ids.dof):
+        coordinate[dofs] = j
+    count = np.array([len(d) for d in ids.dof], dtype=np.float64)
+    f0 = np.ascontiguousarray(m.actuator_dynprm[ids.muscles, 0], dtype=np.float64)
+    return (np.asarray(ids.tendons, dtype=np.int64), coordinate, count, physics.muscle_spans().astype(np.float64), f0,
+            np.asarray(m.ten_J_rownnz, dtype=np.int64), np.asarray(m.ten_J_rowadr, dtype=np.int64),
+            np.asarray(m.ten_J_colind, dtype=np.int64))
+
+
+@numba.njit(cache=True, nogil=True)
+def posture_directions(kind, ten_j, tables, out):
+    """The (N, M) directions ``out`` of kind :data:`POSTURE` or :data:`STRENGTH` (:data:`DIRECTIONS`)
+    at the pose whose sparse tendon Jacobian is ``ten_j`` (``mjData.ten_J`` after ``mj_fwdPosition``);
+    ``tables`` is :func:`direction_tables`. r_ij = −Σ J[tendon_i, dof]/(joints of j) over the dofs
+    of coordinate j, as :func:`ptl_mj.physics.model.moment_arms`; a muscle with no moment arm at the
+    pose gets w_i = 0 (it can remove no error there)."""
+    tendons, coordinate, count, spans, f0, rownnz, rowadr, colind = tables
+    n, joints = out.shape
+    out[:] = 0.0
+    for i in range(n):
+        row = tendons[i]
+        for q in range(rowadr[row], rowadr[row] + rownnz[row]):
+            j = coordinate[colind[q]]
+            if j >= 0:
+                out[i, j] += ten_j[q]
+        for j in range(joints):
+            out[i, j] = -out[i, j] / count[j] if spans[i, j] != 0.0 else 0.0
+    if kind == STRENGTH:
+        top = 0.0
+        for i in range(n):
+            norm = 0.0
+            for j in range(joints):
+                norm += out[i, j] * out[i, j]
+            top = max(top, f0[i] * math.sqrt(norm))
+        for i in range(n):
+            for j in range(joints):
+                out[i, j] = f0[i] * out[i, j] / top if top > 0.0 else 0.0
+        return
+    for i in range(n):
+        norm = 0.0
+        for j in range(joints):
+            norm += out[i, j] * out[i, j]
+        norm = math.sqrt(norm)
+        for j in range(joints):
+            out[i, j] = out[i, j] / norm if norm > 0.0 else 0.0
 
 
 @numba.njit(cache=True, nogil=True)
@@ -143,9 +188,3 @@ def evaluate_directed(angle_error, velocity_error, directions, params, out):
             out[i, 0], out[i, 1] = high, low
         else:
             out[i, 0], out[i, 1] = low, high
-
-
-@numba.njit(cache=True, nogil=True)
-def evaluate(angle_error, velocity_error, params, out):
-    """:func:`evaluate_directed` with the paper arm's directions, ``out`` (4, 2)."""
-    evaluate_directed(angle_error, velocity_error, _PAPER_ARM, params, out)

@@ -17,12 +17,13 @@ import numpy as np
 from dm_control.utils import containers
 
 from ptl_mj.physics import model as models
-from ptl_mj.suite.evaluation import Evaluation
-from ptl_mj.suite.ptl_arm import (DURATION, EXECUTION_NOISE, PHASE_FACTOR, SENSOR_NOISE, ModelPhysics,
-                                  TaskArgumentError, joint_angles_argument, make_environment)
+from ptl_mj.suite.bodies import ModelPhysics
+from ptl_mj.suite.reach import TaskArgumentError, joint_angles_argument, make_environment
+from ptl_mj.suite.task_config import FIELDS, TaskConfig, task_keywords, task_settings
 
 SUITE = containers.TaggedTasks()
-_E = Evaluation()
+DEFAULTS = TaskConfig(goal_joint_angles=())  # a model file's task defaults: the goal must be given
+KEYS = FIELDS  # every task keyword, ``model`` and ``start`` included
 
 
 def _unset(value):
@@ -30,23 +31,17 @@ def _unset(value):
 
 
 @SUITE.add("model")
-def reach_stable(model=None, start=(), duration=DURATION, goal=None, goal_joint_angles=(), phased=True,
-                 initial_d=None, phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE,
-                 execution_noise=EXECUTION_NOISE, p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa,
-                 staircase="ceil", progress_error="target", error_signal="target", sensor_count="centred",
-                 random=None, environment_kwargs=None):
+@task_keywords(DEFAULTS, KEYS)
+def reach_stable(config: TaskConfig | None = None, *, random=None, environment_kwargs=None, **keywords):
     """Reach from ``start`` (default: θ = 0 within the joint ranges) at rest; see the module doc."""
-    return _make(locals(), required_start=False)
+    return _make(task_settings(reach_stable, config, keywords, random, environment_kwargs), required_start=False)
 
 
 @SUITE.add("model")
-def reach_unstable(model=None, start=(), duration=DURATION, goal=None, goal_joint_angles=(), phased=True,
-                   initial_d=None, phase_rule=PHASE_FACTOR, sensor_noise=SENSOR_NOISE,
-                   execution_noise=EXECUTION_NOISE, p=_E.p, m=_E.m, k=_E.k, e0=_E.e0, kappa=_E.kappa,
-                   staircase="ceil", progress_error="target", error_signal="target", sensor_count="centred",
-                   random=None, environment_kwargs=None):
+@task_keywords(DEFAULTS, KEYS)
+def reach_unstable(config: TaskConfig | None = None, *, random=None, environment_kwargs=None, **keywords):
     """Reach from ``start`` (needed) at rest with muscles at minimum activation; see the module doc."""
-    return _make(locals(), required_start=True)
+    return _make(task_settings(reach_unstable, config, keywords, random, environment_kwargs), required_start=True)
 
 
 def _make(kw, required_start):
