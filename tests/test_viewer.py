@@ -122,6 +122,41 @@ def test_viewer_window_shows_arm_and_ghost_target(xvfb, tmp_path):
     assert "Traceback" not in out, out
 
 
+def test_viewer_runs_a_model_converted_from_opensim(xvfb, tmp_path):
+    """``python -m ptl_mj.osim convert`` then the viewer on the result: muscles drawn, no traceback."""
+    model = tmp_path / "tug_of_war.xml"
+    done = subprocess.run([sys.executable, "-m", "ptl_mj.osim", "convert", str(ROOT / "tests" / "data" / "Tug_of_War.osim"),
+                           "-o", str(model)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    env = dict(os.environ, DISPLAY=xvfb)
+    env.pop("MUJOCO_GL", None)
+    env.pop("PYOPENGL_PLATFORM", None)
+    log_path = tmp_path / "viewer.log"
+    with open(log_path, "wb") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "ptl_mj.viewer", "--model", str(model), "--goal", "0.05",
+                                 "--policy", "random"], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL)
+    try:
+        deadline, shot = time.monotonic() + STARTUP_S, None
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                pytest.fail(f"the viewer exited ({proc.returncode}): {log_path.read_text(errors='replace')}")
+            shot = _grab(xvfb)
+            if (shot.mean(axis=-1) > 150).mean() > 0.5 and shot.reshape(-1, 3).std(axis=0).max() > 10:
+                break
+            time.sleep(0.5)
+        from PIL import Image
+
+        Image.fromarray(shot.astype(np.uint8)).save(tmp_path / "screenshot.png")
+        where = f"(screenshot: {tmp_path / 'screenshot.png'}; viewer log: {log_path.read_text(errors='replace')})"
+        assert (shot.mean(axis=-1) > 150).mean() > 0.5, f"no scene in the window {where}"
+        assert shot.reshape(-1, 3).std(axis=0).max() > 10, f"the screen is uniform {where}"
+        assert proc.poll() is None, "the viewer died"
+    finally:
+        _stop(proc)
+    assert "Traceback" not in log_path.read_text(errors="replace")
+
+
 def test_no_display_is_a_clear_error():
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "MUJOCO_GL", "PYOPENGL_PLATFORM")}
     done = subprocess.run([sys.executable, "-m", "ptl_mj.viewer", "--task", "reach_stable"], cwd=ROOT, env=env,
