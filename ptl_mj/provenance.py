@@ -52,7 +52,8 @@ def git_state(root: Path = _ROOT) -> dict:
     return {"commit": commit, "dirty": dirty}
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), or what ``platform`` knows."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
@@ -97,7 +98,7 @@ def record() -> dict:
         "versions": {"python": platform.python_version(), **{name: _version(name) for name in PACKAGES}},
         "git": git_state(),
         "lock": lock_state(),
-        "cpu": {"model": _cpu_model(), "machine": platform.machine(), **_simd()},
+        "cpu": {"model": cpu_model(), "machine": platform.machine(), **_simd()},
         "platform": platform.platform(),
     }
 

@@ -50,6 +50,8 @@ OpenSim 4.6 behaviour worth knowing when comparing against it
 import numpy as np
 import opensim as osim
 
+from ptl_mj.osim.reference import quiet_manager
+
 osim.Logger.setLevelString("error")
 
 #: Integrator (Runge-Kutta-Merson, OpenSim's default) relative accuracy.
@@ -174,13 +176,7 @@ def run_opensim(params, excitation, mtu_length, duration, dt=1e-3, activation=No
     muscle.setActivation(state, _initial_activation(params, excitation, activation))
     model.equilibrateMuscles(state)
 
-    manager = osim.Manager(model)
-    manager.setWriteToStorage(False)
-    manager.setPerformAnalyses(False)
-    manager.setRecordStatesTrajectory(False)
-    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
-    manager.setIntegratorAccuracy(ACCURACY)
-    manager.setIntegratorMaximumStepSize(dt)
+    manager = quiet_manager(osim, model, ACCURACY, dt)
 
     out_a = np.empty(n + 1)
     out_lm = np.empty(n + 1)

@@ -79,25 +79,35 @@ def _colours(shot):
     return ghost, muscle
 
 
-def test_viewer_window_shows_arm_and_ghost_target(xvfb, tmp_path):
+def _viewer(xvfb, log_path, *args):
+    """``python -m ptl_mj.viewer ARGS`` on the display ``xvfb``, its output into ``log_path``."""
     env = dict(os.environ, DISPLAY=xvfb)
     env.pop("MUJOCO_GL", None)
     env.pop("PYOPENGL_PLATFORM", None)
-    log_path = tmp_path / "viewer.log"
     with open(log_path, "wb") as log:
-        proc = subprocess.Popen([sys.executable, "-m", "ptl_mj.viewer", "--task", "reach_stable",
-                                 "--policy", "zero"], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL)
+        return subprocess.Popen([sys.executable, "-m", "ptl_mj.viewer", *args], cwd=ROOT, env=env, stdout=log,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+
+
+def _screen_until(proc, xvfb, log_path, drawn):
+    """Screenshots until ``drawn(shot)`` or :data:`STARTUP_S`; the last one (the viewer must stay up)."""
+    deadline, shot = time.monotonic() + STARTUP_S, None
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            pytest.fail(f"the viewer exited ({proc.returncode}): {log_path.read_text(errors='replace')}")
+        shot = _grab(xvfb)
+        if drawn(shot):
+            break
+        time.sleep(0.5)
+    return shot
+
+
+def test_viewer_window_shows_arm_and_ghost_target(xvfb, tmp_path):
+    log_path = tmp_path / "viewer.log"
+    proc = _viewer(xvfb, log_path, "--task", "reach_stable", "--policy", "zero")
     try:
-        deadline, shot = time.monotonic() + STARTUP_S, None
-        while time.monotonic() < deadline:
-            if proc.poll() is not None:
-                pytest.fail(f"the viewer exited ({proc.returncode}): {log_path.read_text(errors='replace')}")
-            shot = _grab(xvfb)
-            ghost, muscle = _colours(shot)
-            if ghost.sum() > 1000 and muscle.sum() > 300:
-                break
-            time.sleep(0.5)
+        shot = _screen_until(proc, xvfb, log_path,
+                             lambda shot: _colours(shot)[0].sum() > 1000 and _colours(shot)[1].sum() > 300)
         assert shot is not None
         from PIL import Image
 
@@ -128,23 +138,11 @@ def test_viewer_runs_a_model_converted_from_opensim(xvfb, tmp_path):
     done = subprocess.run([sys.executable, "-m", "ptl_mj.osim", "convert", str(ROOT / "tests" / "data" / "Tug_of_War.osim"),
                            "-o", str(model)], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    env = dict(os.environ, DISPLAY=xvfb)
-    env.pop("MUJOCO_GL", None)
-    env.pop("PYOPENGL_PLATFORM", None)
     log_path = tmp_path / "viewer.log"
-    with open(log_path, "wb") as log:
-        proc = subprocess.Popen([sys.executable, "-m", "ptl_mj.viewer", "--model", str(model), "--goal", "0.05",
-                                 "--policy", "random"], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL)
+    proc = _viewer(xvfb, log_path, "--model", str(model), "--goal", "0.05", "--policy", "random")
     try:
-        deadline, shot = time.monotonic() + STARTUP_S, None
-        while time.monotonic() < deadline:
-            if proc.poll() is not None:
-                pytest.fail(f"the viewer exited ({proc.returncode}): {log_path.read_text(errors='replace')}")
-            shot = _grab(xvfb)
-            if (shot.mean(axis=-1) > 150).mean() > 0.5 and shot.reshape(-1, 3).std(axis=0).max() > 10:
-                break
-            time.sleep(0.5)
+        shot = _screen_until(proc, xvfb, log_path, lambda shot: (shot.mean(axis=-1) > 150).mean() > 0.5
+                             and shot.reshape(-1, 3).std(axis=0).max() > 10)
         from PIL import Image
 
         Image.fromarray(shot.astype(np.uint8)).save(tmp_path / "screenshot.png")

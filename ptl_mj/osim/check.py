@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ptl_mj.files import write_json
+from ptl_mj.provenance import cpu_model
 
 JUMP = 5e-4  # m: a step of OpenSim's path length this much beyond its neighbours' is a jump
 DURATION = 1.0  # s per forward-dynamics pattern
@@ -273,19 +274,9 @@ def run(conversion, xml_text: str, folder) -> dict:
     report["figures"] = figures(curves, names, folder)
     report["check_seconds"] = round(time.perf_counter() - start, 1)
     report["versions"] = {"opensim": opensim.__version__, "mujoco": mujoco.__version__, "python": platform.python_version()}
-    report["machine"] = {"cpu": _cpu(), "date": time.strftime("%Y-%m-%d")}
+    report["machine"] = {"cpu": cpu_model(), "date": time.strftime("%Y-%m-%d")}
     write_json(folder / "report.json", report)
     return report
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def summary(report: dict, worst: int = 3) -> list[str]:

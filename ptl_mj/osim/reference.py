@@ -18,6 +18,19 @@ import numpy as np
 ACCURACY = 1e-9  # the integrator's accuracy
 
 
+def quiet_manager(osim, model, accuracy: float, dt: float):
+    """An OpenSim ``Manager`` that stores and analyses nothing, integrating with Runge-Kutta-Merson
+    to ``accuracy`` in steps of at most ``dt`` (the excitation's sample: no step crosses one)."""
+    manager = osim.Manager(model)
+    manager.setWriteToStorage(False)
+    manager.setPerformAnalyses(False)
+    manager.setRecordStatesTrajectory(False)
+    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
+    manager.setIntegratorAccuracy(accuracy)
+    manager.setIntegratorMaximumStepSize(dt)
+    return manager
+
+
 def _opensim():
     try:
         import opensim
@@ -160,13 +173,7 @@ class OpenSimModel:
             m.setActivation(state, float(min(max(start[i], m.get_minimum_activation()), 1.0)))
         state.setTime(0.0)
         model.equilibrateMuscles(state)
-        manager = osim.Manager(model)
-        manager.setWriteToStorage(False)
-        manager.setPerformAnalyses(False)
-        manager.setRecordStatesTrajectory(False)
-        manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
-        manager.setIntegratorAccuracy(ACCURACY)
-        manager.setIntegratorMaximumStepSize(dt)
+        manager = quiet_manager(osim, model, ACCURACY, dt)
         angles = np.empty((n + 1, len(coords)))
         force = np.empty((n + 1, len(muscles)))
 
