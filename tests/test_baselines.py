@@ -462,12 +462,15 @@ def test_a_full_disk_is_one_line_naming_the_file_and_keeps_the_old_files(tmp_pat
 @pytest.mark.slow
 @pytest.mark.parametrize("workers", [[], pytest.param(["--subproc"], marks=pytest.mark.slow)], ids=["", "subproc"])
 def test_ctrl_c_exits_130_without_a_traceback_and_the_run_resumes(tmp_path, workers):
+    # compile (and cache on disk) the batched env's kernels in this process first: on a fresh clone
+    # the child would otherwise spend the wait below compiling, and be interrupted before it saves
+    assert quiet(cli.main, *base_argv(tmp_path / "warm", "ppo", 64, "--set", "envs=2"))[0] == 0
     out = tmp_path / "run"
     argv = [sys.executable, "-m", "ptl_mj.baselines", *map(str, base_argv(out, "ppo", 10**7, *workers,
                                                                            "--set", "envs=2"))]
     proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 300
     while not (out / "policy.pt").is_file() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: to the workers too
