@@ -116,14 +116,17 @@ def test_a_full_disk_is_one_line_naming_the_file(tmp_path, monkeypatch):
 def test_ctrl_c_while_starting_exits_130_without_a_traceback(tmp_path):
     # -X importtime reports each finished import: Ctrl-C once NumPy is in, while the libraries
     # still load (a fixed delay would land in Python's own start-up on a busy machine)
-    proc = subprocess.Popen([sys.executable, "-X", "importtime", "-m", "ptl_mj.train", "-K", "1", "-T", "20",
-                             "--quiet", "--out", str(tmp_path / "run")], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    for line in proc.stderr:
-        if line.rstrip().split("|")[-1].strip() == "numpy":
+    for attempt in range(3):  # a signal that lands after the imports finished lets the short run end (0): again
+        proc = subprocess.Popen([sys.executable, "-X", "importtime", "-m", "ptl_mj.train", "-K", "1", "-T", "20",
+                                 "--quiet", "--out", str(tmp_path / f"run{attempt}")], cwd=ROOT,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for line in proc.stderr:
+            if line.rstrip().split("|")[-1].strip() == "numpy":
+                break
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        if proc.returncode != 0:
             break
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err and "interrupted" in err, err
 
 
