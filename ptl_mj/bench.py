@@ -48,7 +48,6 @@ import numpy as np
 
 from ptl_mj import rundir
 from ptl_mj.commands import CommandError, command
-from ptl_mj.typed_config import model_of
 from ptl_mj.physics import actuation
 from ptl_mj.physics.arm import callbacks_suspended, load_physics, model_path
 
@@ -221,17 +220,17 @@ def _torch_update_us(learner, n: int = 300) -> float:
     return _us_per(lambda: [td_update(net, s, s1, e) for _ in range(n)], n)
 
 
-def model_config(config: str, model: str | None) -> dict:
+def model_config(config: str, model: str | None):
     """``config`` (a bundled name or path) on ``model``: its method, seed, network and state, with
     ``model``'s task defaults (None or the config's own model: the config unchanged)."""
     from ptl_mj.learn import config as configs
 
     cfg = configs.load(config)
-    if model is None or model == model_of(cfg):
+    if model is None or model == cfg.model:
         return cfg
-    raw = {"method": cfg["method"], "seed": cfg["seed"], "iterations": cfg["iterations"], "model": model,
-           "task": {"name": cfg["task"]["name"]}, "qnet": cfg["qnet"], "state": cfg["state"]}
-    return configs.validate(raw, source=f"{config} on {model}", name=f"{cfg['name']}-{Path(model).stem}")
+    raw = {"method": cfg.method, "seed": cfg.seed, "iterations": cfg.iterations, "model": model,
+           "task": {"name": cfg.task_name}, "qnet": cfg.qnet, "state": cfg.state}
+    return configs.validate(raw, source=f"{config} on {model}", name=f"{cfg.name}-{Path(model).stem}")
 
 
 def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise", model: str | None = None) -> dict:
@@ -241,7 +240,6 @@ def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise", model: 
     (steady on a shared machine; it leaves out waiting for the disk and for a core). Interleaved
     with the runs, the per-step breakdown in CPU time (:func:`step_breakdown`, best of the
     repeats per part) on one more learner; and the process's peak resident memory."""
-    import copy
     import resource
     import statistics
     import tempfile
@@ -250,13 +248,12 @@ def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise", model: 
     from ptl_mj.learn import train
     from ptl_mj.learn.learner import Learner
 
-    cfg = copy.deepcopy(model_config(config, model))
+    cfg = model_config(config, model)
     T = configs.steps(cfg)
-    cfg["iterations"] = max(1, round(steps / T))
-    cfg = configs.validate(cfg, name=cfg["name"])
-    n = cfg["iterations"] * T
-    warm = configs.validate({**cfg, "iterations": 1, "task": {**cfg["task"], "duration": 0.1}}, name="warm-up")
-    motor = motor_model(model_of(cfg))
+    cfg = configs.with_overrides(cfg, {"iterations": max(1, round(steps / T))}, source=cfg.name)
+    n = cfg.iterations * T
+    warm = configs.with_overrides(cfg, {"iterations": 1, "task": {"duration": 0.1}}, source="warm-up")
+    motor = motor_model(cfg.model)
     learner = Learner(cfg)
     rates, cpu_rates, parts = [], [], []
     try:
@@ -269,7 +266,7 @@ def bench_train(steps: int, repeats: int = 5, config: str = "ptl_noise", model: 
                 rates.append(n / (time.perf_counter() - start))
                 cpu_rates.append(n / (time.thread_time() - cpu))
                 parts.append(step_breakdown(learner, motor))
-                print(f"  repeat {r + 1}/{repeats}: {cfg['iterations']} iterations x {T} steps, "
+                print(f"  repeat {r + 1}/{repeats}: {cfg.iterations} iterations x {T} steps, "
                       f"{rates[-1]:,.0f} steps/s ({cpu_rates[-1]:,.0f} per CPU second; last error "
                       f"{rows[-1]['mean_hand_error_cm']:.2f} cm)", flush=True)
         torch_us = _torch_update_us(learner)
@@ -416,7 +413,7 @@ def _run_train(args) -> dict:
               f"{result['sequential_steps_per_s']:,.0f} steps/s   speedup: {result['speedup']:.2f}")
         return result
     result = bench_train(args.steps, args.repeats, args.config, args.model)
-    result["model"] = args.model or model_of(configs.load(args.config))
+    result["model"] = args.model or configs.load(args.config).model
     print(breakdown_table(result))
     print(f"learner: {result['steps_per_s']:,.0f} steps/s best, {result['steps_per_s_median']:,.0f} median "
           f"of {result['repeats']}, {result['cpu_steps_per_s']:,.0f} per CPU second (the compiled loop "

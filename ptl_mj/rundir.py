@@ -47,10 +47,14 @@ import os
 import pickle
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ptl_mj.files import TEMP_PREFIX, InputError, atomic_write, write_json
+
+if TYPE_CHECKING:
+    from ptl_mj.typed_config import RunConfig
 
 CONFIG, METRICS, CHECKPOINT, TRAJECTORY = "config.toml", "metrics.csv", "checkpoint.pt", "trajectory.npz"
 PROVENANCE = "provenance.json"
@@ -93,10 +97,11 @@ def refuse_overwrite(out) -> None:
         raise RunError(f"{out} already holds a run; pass --resume to continue it or --force to overwrite it")
 
 
-def config_changes(saved: dict, cfg: dict, budget: str) -> list[str]:
+def config_changes(saved: RunConfig, cfg: RunConfig, budget: str) -> list[str]:
     """Keys (``table.key`` inside a table) whose values differ between two resolved configs,
     ignoring ``budget`` (the run's length, which a resumed run may extend)."""
     out = []
+    saved, cfg = saved.table(), cfg.table()
     for key in sorted(set(saved) | set(cfg)):
         if key == budget:
             continue
@@ -108,7 +113,7 @@ def config_changes(saved: dict, cfg: dict, budget: str) -> list[str]:
     return out
 
 
-def check_same_run(out, saved: dict, cfg: dict, budget: str) -> None:
+def check_same_run(out, saved: RunConfig, cfg: RunConfig, budget: str) -> None:
     """A :class:`RunError` where the config saved in ``out`` is another run's than ``cfg`` (:func:`config_changes`)."""
     differ = config_changes(saved, cfg, budget)
     if differ:

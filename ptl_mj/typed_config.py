@@ -1,19 +1,26 @@
-"""What the two config schemas share: the learner's (:mod:`ptl_mj.learn.config`) and the baselines'
+"""The one typed config of every run: the learner's (:mod:`ptl_mj.learn.config`) and the baselines'
 (:mod:`ptl_mj.baselines.config`).
 
+- :class:`RunConfig`, what a resolved config of either schema is: a frozen record whose fields are
+  read by name (``cfg.model``, ``cfg.task["kappa"]``) — the run's ``name``, its ``model`` (named at
+  the top of both schemas' TOML, the one place), ``seed`` and ``[task]`` table, and each schema's
+  own fields (:class:`ptl_mj.learn.config.LearnerConfig`, :class:`ptl_mj.baselines.config.BaselineConfig`);
 - :class:`ConfigError`, the one error of a config that cannot be used (both modules re-export it);
 - :func:`typed`, the type check of a TOML value against its default;
 - :func:`task_keywords`, a ``[task]`` table as the task's keyword arguments;
-- :func:`model_of`, the model a config runs on (the learner names it at the top, the baselines in ``[task]``);
+- :func:`model_of`, the model of a config, resolved or as read from a file (a run directory
+  written before the baselines named their model at the top has it in ``[task]``);
 - :func:`parse_toml` and :func:`loads`, a run directory's ``config.toml`` read back through a
   schema's own builder.
 
-Each schema keeps its own keys, defaults and range checks. (Not named ``ptl_mj.configs``: that is
+Each schema keeps its own keys, defaults and range checks; the shared fields' defaults are here. (Not named ``ptl_mj.configs``: that is
 the installed package of the bundled configs, ``train/``.)
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
 from typing import Callable
 
@@ -56,9 +63,35 @@ def typed(source: str, key: str, default, value, items: str = "numbers", off: bo
     return value
 
 
-def model_of(cfg: dict) -> str:
-    """The model a resolved config runs on: the learner's top-level ``model``, the baselines'
-    ``[task]`` ``model``, else :data:`DEFAULT_MODEL`."""
+DEFAULT_SEED = 0
+
+
+class RunConfig:
+    """A resolved config: a frozen dataclass (each schema's record derives from this) with the
+    fields ``name``, ``model``, ``seed`` and ``task`` (the ``[task]`` table: ``name`` and the task's
+    keywords as TOML values) beside its schema's own. Build one with the schema's loader, never by
+    hand: the loader checks every value."""
+
+    name: str
+    model: str
+    seed: int
+    task: dict
+
+    @property
+    def task_name(self) -> str:
+        return self.task["name"]
+
+    def table(self) -> dict:
+        """The config as its TOML document: a new dict, fields in order, tables copied."""
+        return {f.name: copy.deepcopy(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+def model_of(cfg) -> str:
+    """The model of a config: a :class:`RunConfig`'s ``model``; of a TOML document read from a run
+    directory, its top-level ``model`` (or, from a baseline run written before the model moved to
+    the top, its ``[task]`` ``model``), else :data:`DEFAULT_MODEL`."""
+    if isinstance(cfg, RunConfig):
+        return cfg.model
     task = cfg.get("task")
     return cfg.get("model") or (task.get("model") if isinstance(task, dict) else None) or DEFAULT_MODEL
 

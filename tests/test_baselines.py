@@ -6,6 +6,7 @@ import pytest
 pytest.importorskip("gymnasium", reason="the gym extra is not installed (pip install 'ptl-mj[gym]')")
 pytest.importorskip("stable_baselines3", reason="the gym extra is not installed (pip install 'ptl-mj[gym]')")
 
+import dataclasses
 import json
 
 import numpy as np
@@ -47,7 +48,7 @@ def test_ppo_run_writes_the_run_directory_that_figures_and_render_read(tmp_path,
     assert traj["theta"].shape == (51, 2) and traj["task"] == "reach_stable"
     assert json.loads((out / "evaluation.json").read_text()) == result
     cfg = configs.loads((out / rundir.CONFIG).read_text(), "config.toml")
-    assert cfg["name"] == "ppo_phased" and cfg["task"] == {"name": "reach_stable", "phased": True, "duration": 0.05}
+    assert cfg.name == "ppo_phased" and cfg.task == {"name": "reach_stable", "phased": True, "duration": 0.05}
     from ptl_mj.baselines import train as runner
 
     assert runner.load_checkpoint(out / "policy.pt")["timesteps"] == result["samples"]
@@ -133,7 +134,7 @@ def test_a_seed_whose_physics_fails_is_one_line_and_the_other_seeds_go_on(tmp_pa
     real = runner.train
 
     def train_failing_seed_4(cfg, out, **kwargs):
-        if cfg["seed"] == 4:
+        if cfg.seed == 4:
             raise MuscleStateError("muscle 'm' has an invalid state at t = 0.0100 s")
         return real(cfg, out, **kwargs)
 
@@ -167,9 +168,9 @@ def test_a_linear_schedule_takes_the_learning_rate_to_0_at_the_end_of_the_budget
     code, out = train(tmp_path, "lin", "--set", "lr_schedule=linear", "--set", "learning_rate=1e-3", steps=128)
     assert code == 0
     cfg = configs.loads((out / "config.toml").read_text(), "config.toml")
-    assert cfg["baselines"]["lr_schedule"] == "linear"
+    assert cfg.baselines["lr_schedule"] == "linear"
     for schedule, last in (("linear", 0.0), ("constant", 1e-3)):
-        cfg["baselines"]["lr_schedule"] = schedule
+        cfg = dataclasses.replace(cfg, baselines={**cfg.baselines, "lr_schedule": schedule})
         vec = runner.vec_env(cfg)
         model = runner.agent(cfg, vec, 0)
         model.learn(total_timesteps=128)  # two rollouts of 64: the last update at none of the budget left
@@ -233,7 +234,6 @@ from hypothesis import HealthCheck, event, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from ptl_mj import files  # noqa: E402
-from ptl_mj.baselines import train as runner  # noqa: E402
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -605,7 +605,7 @@ def test_a_config_files_task_seed_and_name_are_used_or_refused(tmp_path):
     code, _, err = quiet(cli.main, "--algo", "ppo", "--steps", 128, "--out", out, "--config", cfg, *PPO_TINY)
     assert code == 0, err
     saved = configs.loads((out / rundir.CONFIG).read_text(), "config.toml")
-    assert (saved["name"], saved["seed"], saved["task"]["name"]) == ("mine", 7, "reach_unstable")
+    assert (saved.name, saved.seed, saved.task["name"]) == ("mine", 7, "reach_unstable")
     for text, key in (('name = "a/b"', "name"), ('[baselines]\nalgo = "sac"', "baselines.algo"),
                       ('seed = -1', "seed"), ('[task]\nname = "reach"', "unknown task")):
         cfg.write_text(text + "\n")
@@ -646,20 +646,20 @@ def test_a_diverged_agent_is_a_failed_run_not_a_traceback(tmp_path):
 
 
 @pytest.mark.parametrize("algo", ["sac", "ppo"])
-@pytest.mark.parametrize("task", [{"model": "arm26"}, {"model": str(ROOT / "tests" / "data" / "one_joint_three_muscles.xml"),
-                                                       "goal_joint_angles": [0.8]}], ids=["arm26", "own"])
-def test_the_memory_estimate_is_the_real_buffers_size(algo, task):
+@pytest.mark.parametrize("model, task", [("arm26", {}), (str(ROOT / "tests" / "data" / "one_joint_three_muscles.xml"),
+                                                          {"goal_joint_angles": [0.8]})], ids=["arm26", "own"])
+def test_the_memory_estimate_is_the_real_buffers_size(algo, model, task):
     """The baselines' memory estimate on Arm26 and a model of one's own against the buffer SB3 allocates."""
     from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
 
     from ptl_mj.gym import ReachEnv
 
     agent = {"buffer_size": 3000, "action_repeat": 1} if algo == "sac" else {"n_steps": 64, "batch_size": 32}
-    cfg = configs.build(algo, "reach_stable", False, 3000, 0, raw={"task": task, "baselines": agent})
-    env = ReachEnv(duration=0.01, **configs.task_kwargs(cfg))
+    cfg = configs.build(algo, "reach_stable", False, 3000, 0, raw={"model": model, "task": task, "baselines": agent})
+    env = ReachEnv(duration=0.01, model=cfg.model, **configs.task_kwargs(cfg))
     try:
         assert configs.spaces(cfg) == (env.observation_space.shape[0], env.action_space.shape[0])
-        b = cfg["baselines"]
+        b = cfg.baselines
         if algo == "sac":
             buf = ReplayBuffer(b["buffer_size"], env.observation_space, env.action_space, n_envs=b["envs"])
             arrays = (buf.observations, buf.next_observations, buf.actions, buf.rewards, buf.dones, buf.timeouts)

@@ -1,7 +1,6 @@
 """The paper's experiment: the config, a miniature run, its summary and figures, batching."""
 
 import json
-from pathlib import Path
 
 import pytest
 
@@ -29,8 +28,8 @@ def test_paper_config_lists_the_four_methods_five_seeds_and_both_starts():
     plan = experiment.runs(exp)
     assert len(plan) == 4 * len(exp["seeds"]) + 2
     for directory, cfg in plan:
-        assert cfg["iterations"] == 500 and cfg["task"]["duration"] == 10.0, directory
-    starts = {cfg["task"]["name"] for d, cfg in plan if d.startswith("p2p")}
+        assert cfg.iterations == 500 and cfg.task["duration"] == 10.0, directory
+    starts = {cfg.task["name"] for d, cfg in plan if d.startswith("p2p")}
     assert starts == {"reach_stable", "reach_unstable"}
 
 
@@ -97,8 +96,8 @@ def test_variants_experiment_validates_and_names_runs_by_config():
     plan = experiment.runs(exp)
     assert len(plan) == len(exp["configs"]) >= 10
     for directory, cfg in plan:
-        assert "/" not in directory and directory == f"{cfg['name']}-seed0"
-        assert cfg["iterations"] == 500
+        assert "/" not in directory and directory == f"{cfg.name}-seed0"
+        assert cfg.iterations == 500
 
 
 # -- repeated and bad runs stop an experiment before its first run (issue 12, items 4 and 5)
@@ -156,9 +155,9 @@ def test_grid_runs_every_combination_for_every_config_and_seed(tmp_path):
     plan = dict(experiment.runs(exp, {"iterations": 2}))
     assert len(plan) == 2 * 2 * 2 * 2 + 1
     cfg = plan["ptl-kappa=0.03-hidden=16,16-seed1"]
-    assert cfg["task"]["kappa"] == 0.03 and cfg["qnet"]["hidden"] == [16, 16] and cfg["seed"] == 1
-    assert cfg["qnet"]["gamma"] == 0.9 and cfg["iterations"] == 2  # the command line's K over the overrides
-    assert plan["p2p_stable-seed0"]["task"]["kappa"] == configs.load("p2p_stable")["task"]["kappa"]
+    assert cfg.task["kappa"] == 0.03 and cfg.qnet["hidden"] == [16, 16] and cfg.seed == 1
+    assert cfg.qnet["gamma"] == 0.9 and cfg.iterations == 2  # the command line's K over the overrides
+    assert plan["p2p_stable-seed0"].task["kappa"] == configs.load("p2p_stable").task["kappa"]
     assert experiment.plan_params(exp)["qnet-kappa=0-hidden=8"] == {"task.kappa": 0, "qnet.hidden": [8]}
 
 

@@ -93,7 +93,7 @@ def test_a_short_training_writes_a_run(tmp_path, model):
     n = 6 if model == "arm26" else 3
     assert traj["excitation"].shape == (101, n) and traj["theta"].shape == (101, 2 if model == "arm26" else 1)
     again = configs.loads((tmp_path / "run" / "config.toml").read_text())
-    assert again["model"] == model
+    assert again.model == model
 
 
 def test_a_config_names_a_model_that_is_not_one(tmp_path):
@@ -261,7 +261,7 @@ def test_figures_of_a_models_runs_take_the_method_from_the_config_and_draw_every
 
     for name, method, seeds in (("m_qnet", "qnet", (0,)), ("m_ptl_noise", "ptl_noise", (0, 1))):
         for seed in seeds:
-            cfg = {**small(model, method=method), "name": name, "seed": seed}
+            cfg = configs.with_overrides(small(model, method=method), {"name": name, "seed": seed}, "test")
             train.train(cfg, tmp_path / "runs" / f"run{method[0]}{seed}", progress=False)
     drawn = {}
     save = figures._save

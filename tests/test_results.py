@@ -41,7 +41,7 @@ def read_rows(path: Path, n: int) -> list[dict]:
 
 
 def rerun(name: str, tmp_path, **changes) -> list[dict]:
-    raw = configs.load(name)
+    raw = configs.load(name).table()
     raw.update(iterations=ITERATIONS, seed=0)
     for key, value in changes.items():
         table, leaf = key.split("__")
@@ -96,7 +96,7 @@ def test_a_changed_behaviour_exceeds_the_bound(change, tmp_path):
 
 
 def _small_run(out: Path) -> Path:
-    raw = configs.load("ptl_noise")
+    raw = configs.load("ptl_noise").table()
     raw.update(iterations=2, seed=0)
     raw["task"] = {**raw["task"], "duration": 0.02}
     train.train(configs.validate(raw, name="ptl_noise"), out, progress=False)

@@ -2,7 +2,6 @@
 resume after a crash at any point (kill -9 included) equal to the uninterrupted run."""
 
 import builtins
-import copy
 import errno
 import io
 import os
@@ -34,7 +33,7 @@ RUN_FILES = rundir.RUN_FILES
 
 
 def small(iterations=3, duration=0.02, seed=0, name="ptl_noise"):
-    raw = copy.deepcopy(configs.load(name))
+    raw = configs.load(name).table()
     raw.update(iterations=iterations, seed=seed)
     raw["task"]["duration"] = duration
     return configs.validate(raw, name=name)
@@ -234,7 +233,7 @@ def test_a_checkpoint_of_the_earlier_format_resumes_bit_for_bit(whole, tmp_path)
     train.train(small(iterations=2), run, progress=False)
     ckpt = learner.load_checkpoint(run / CHECKPOINT)
     r = ckpt["learner"]["random"]
-    earlier = {"config": ckpt["config"], "iteration": 2, "rows": ckpt["rows"], "learner": {
+    earlier = {"config": ckpt["config"].table(), "iteration": 2, "rows": ckpt["rows"], "learner": {
         "net": ckpt["learner"]["net"], "d": ckpt["learner"]["d"],
         "random": (r["bit_generator"], r["keys"].numpy().astype(np.uint32), r["pos"], r["has_gauss"],
                    r["cached_gaussian"])}}
@@ -284,7 +283,7 @@ def test_resume_with_fewer_iterations_than_done_is_refused_and_changes_nothing(t
         train.train(small(iterations=2), run, resume=True, progress=False)
     assert cli.main(["--config", "ptl_noise", "-K", "2", "-T", "20", "--out", str(run), "--resume", "--quiet"]) == 2
     assert "error: cannot resume" in capsys.readouterr().err
-    assert run_files(run) == before and configs.loads((run / CONFIG).read_text())["iterations"] == 3
+    assert run_files(run) == before and configs.loads((run / CONFIG).read_text()).iterations == 3
 
 
 # -- a crash at any point

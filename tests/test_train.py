@@ -1,6 +1,5 @@
 """The learner: eq. 18 and 22, Algorithm 1's loop, run directories, resume and bad input."""
 
-import copy
 import csv
 import os
 import signal
@@ -25,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def small(name="ptl_noise", iterations=3, duration=0.2, **sections):
-    raw = copy.deepcopy(configs.load(name))
+    raw = configs.load(name).table()
     raw["iterations"] = iterations
     raw["task"]["duration"] = duration
     for key, values in sections.items():
@@ -125,7 +124,7 @@ def test_conventional_qnetwork_loop_is_step_for_step_identical_to_env_step():
     try:
         fast_metrics, fast_traj = fast.iteration(record=True)
         env, update, scales = slow.env, slow.update, slow.scales
-        explore = np.random.default_rng([cfg["seed"], 0]).random((slow.task.steps + 1, 4))
+        explore = np.random.default_rng([cfg.seed, 0]).random((slow.task.steps + 1, 4))
         ts = env.reset()
         state = lambda o: learner.state_vector(o["joint_angles"], o["joint_velocities"], o["target"],
                                                o["target_velocity"], scales)
@@ -266,7 +265,7 @@ def test_short_run_writes_every_output(tmp_path):
     for r in table:
         assert all(np.isfinite(float(r[c])) for c in rundir.COLUMNS)
     resolved = configs.loads((run / "config.toml").read_text())
-    assert resolved["iterations"] == 3 and resolved["task"]["duration"] == 0.2
+    assert resolved.iterations == 3 and resolved.task["duration"] == 0.2
     traj = load_trajectory(run / "trajectory.npz")
     assert traj["theta"].shape == (201, 2) and traj["task"] == "reach_stable"
     assert ((traj["excitation"] >= 0) & (traj["excitation"] <= 1)).all()
@@ -278,7 +277,7 @@ def test_same_seed_same_metrics_different_seed_different(tmp_path):
     cfg = small()
     train.train(cfg, tmp_path / "a", progress=False)
     train.train(cfg, tmp_path / "b", progress=False)
-    other = configs.validate({**cfg, "seed": 1})
+    other = configs.validate({**cfg.table(), "seed": 1})
     train.train(other, tmp_path / "c", progress=False)
     assert read_rows(tmp_path / "a" / "metrics.csv") == read_rows(tmp_path / "b" / "metrics.csv")
     assert read_rows(tmp_path / "a" / "metrics.csv") != read_rows(tmp_path / "c" / "metrics.csv")
@@ -345,7 +344,7 @@ def test_bundled_configs_validate():
         if experiment.is_experiment(name):
             continue
         cfg = configs.load(name)
-        assert cfg["iterations"] == 500 and cfg["task"]["duration"] == 10.0
+        assert cfg.iterations == 500 and cfg.task["duration"] == 10.0
 
 
 def test_cli_names_a_malformed_config(tmp_path):

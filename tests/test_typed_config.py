@@ -56,10 +56,41 @@ def test_loads_reads_back_and_names_malformed_toml(module):
     assert module.loads(learn_config.dumps(cfg), "src") == cfg
 
 
-def test_both_schemas_name_their_model_through_one_accessor():
+def test_both_schemas_name_their_model_at_the_top():
     learner = learn_config.validate({"model": "arm26"}, name="t")
-    baseline = baselines_config.build("ppo", "reach_stable", False, 1000, 0, raw={"task": {"model": "arm26"}})
-    assert typed_config.model_of(learner) == typed_config.model_of(baseline) == "arm26"
-    assert typed_config.model_of(learn_config.validate({}, name="t")) == typed_config.DEFAULT_MODEL
-    assert typed_config.model_of(baselines_config.build("ppo", "reach_stable", False, 1000, 0)) == "arm"
+    baseline = baselines_config.build("ppo", "reach_stable", False, 1000, 0, raw={"model": "arm26"})
+    assert isinstance(learner, typed_config.RunConfig) and isinstance(baseline, typed_config.RunConfig)
+    assert learner.model == baseline.model == "arm26"
+    assert learn_config.validate({}, name="t").model == typed_config.DEFAULT_MODEL
+    assert baselines_config.build("ppo", "reach_stable", False, 1000, 0).model == typed_config.DEFAULT_MODEL
     assert learn_config.SEEDS == baselines_config.SEED_LIMIT  # one seed limit
+    with pytest.raises(typed_config.ConfigError, match="src: task.model: the model is named at the top"):
+        baselines_config.build("ppo", "reach_stable", False, 1000, 0, raw={"task": {"model": "arm26"}}, source="src")
+    with pytest.raises(typed_config.ConfigError, match="src: model: 'nowhere.xml' is neither a bundled model"):
+        baselines_config.build("ppo", "reach_stable", False, 1000, 0, raw={"model": "nowhere.xml"}, source="src")
+
+
+def test_the_shared_defaults_are_written_once():
+    learner, baseline = learn_config.validate({}, name="t"), baselines_config.build("ppo", None, False, 1000, None)
+    assert learner.seed == baseline.seed == typed_config.DEFAULT_SEED
+    assert learn_config.DEFAULTS["model"] == typed_config.DEFAULT_MODEL
+
+
+def test_a_record_is_frozen_and_read_by_name():
+    cfg = learn_config.load("ptl_noise")
+    with pytest.raises(AttributeError):
+        cfg.seed = 3
+    assert cfg.task_name == cfg.task["name"] == "reach_stable"
+    table = cfg.table()
+    table["task"]["kappa"] = -1.0  # a copy: the record keeps its value
+    assert cfg.task["kappa"] != -1.0
+    assert learn_config.with_overrides(cfg, {"seed": 3}, "src").seed == 3 and cfg.seed == 0
+
+
+def test_a_baseline_run_written_with_the_model_in_task_reads_back():
+    """Run directories written before the model moved to the top keep [task] model; they read back
+    as the same run (so --resume and the figures accept them)."""
+    new = baselines_config.build("ppo", "reach_stable", False, 1000, 0, raw={"model": "arm26"})
+    old = learn_config.dumps(new).replace('model = "arm26"\n', "").replace("[task]\n", '[task]\nmodel = "arm26"\n')
+    assert "[task]\nmodel" in old and baselines_config.loads(old, "old") == new
+    assert typed_config.model_of(typed_config.parse_toml(old, "old")) == "arm26"

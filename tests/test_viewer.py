@@ -187,7 +187,7 @@ def test_policies(tmp_path, monkeypatch):
     from ptl_mj.learn import config as configs
     from ptl_mj.learn import train
 
-    cfg = configs.validate({**configs.load("ptl"), "iterations": 1, "task": {**configs.load("ptl")["task"],
+    cfg = configs.validate({**configs.load("ptl").table(), "iterations": 1, "task": {**configs.load("ptl").task,
                                                                            "duration": 0.05}})
     train.train(cfg, tmp_path / "run", progress=False)
     policy = viewer.make_policy(str(tmp_path / "run"))

@@ -117,21 +117,21 @@ def main(argv=None) -> int:
     for seed in args.seeds or [args.seed]:
         cfg = configs.build(args.algo, args.task, args.phased, args.steps, seed, noise=not args.no_noise,
                             raw=raw, source=str(args.config or "--set"))
-        out = args.out / f"{cfg['name']}-seed{cfg['seed']}" if args.seeds else args.out
+        out = args.out / f"{cfg.name}-seed{cfg.seed}" if args.seeds else args.out
         plans.append((cfg, out))
     if args.seeds and len({out for _, out in plans}) != len(plans):
         raise configs.ConfigError(f"--seeds {' '.join(map(str, args.seeds))}: a seed is given twice")
     runner.check_task(plans[0][0], str(args.config or "[task]"))
-    if args.subproc and plans[0][0]["baselines"]["stagger"]:
+    if args.subproc and plans[0][0].baselines["stagger"]:
         raise configs.ConfigError("baselines.stagger needs the batched env; --subproc steps single envs")
-    if args.stop_at is not None and not plans[0][0]["baselines"]["action_repeat"] <= args.stop_at <= args.steps:
+    if args.stop_at is not None and not plans[0][0].baselines["action_repeat"] <= args.stop_at <= args.steps:
         raise configs.ConfigError(f"--stop-at must lie in [action_repeat, --steps = {args.steps}], got {args.stop_at}")
     results, failed = [], []
     for cfg, out in plans:
         resume = args.resume
         if args.seeds and args.resume:  # an experiment resumed: finished runs are kept, new ones start
             finished = out / runner.EVALUATION
-            if finished.is_file() and read_json(finished).get("samples", 0) >= cfg["steps"] and args.stop_at is None:
+            if finished.is_file() and read_json(finished).get("samples", 0) >= cfg.steps and args.stop_at is None:
                 results.append(read_json(finished))
                 print(f"{out}: finished, kept", flush=True)
                 continue
@@ -145,7 +145,7 @@ def main(argv=None) -> int:
             commands.error(f"{out}: {err}")
             failed.append(out)
             continue
-        print(f"{cfg['name']} seed {cfg['seed']}: {result['samples']:,} samples, {result['episodes']} episodes in "
+        print(f"{cfg.name} seed {cfg.seed}: {result['samples']:,} samples, {result['episodes']} episodes in "
               f"{result['train_wall_s']:.0f} s; evaluation: mean hand error {result['mean_hand_error_cm']:.3f} cm, "
               f"final {result['final_hand_error_cm']:.3f} cm, d = {result['d']}", flush=True)
         results.append(result)

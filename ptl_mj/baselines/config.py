@@ -6,6 +6,8 @@ key                       meaning
 ``name``                  the run's group (``figures`` groups runs by it): ``ppo``, ``sac_phased``, …
 ``seed``                  seeds SB3 (torch, NumPy, action sampling) and the environments' noise
 ``steps``                 the sample budget: environment steps of 1 ms (agent steps × action_repeat)
+``model``                 ``"arm"`` (the paper arm, the default), ``"arm26"`` or the path of an MJCF
+                          file: named here, at the top, as in the learner's configs
 ``[task]``                ``name`` (``reach_stable`` or ``reach_unstable``) and any keyword of the
                           task (``ptl_mj.suite.ptl_arm.reach_stable``): only those given here are
                           passed, the rest keep the task's defaults; ``false`` for a noise is off
@@ -14,7 +16,8 @@ key                       meaning
 ========================  ================================================================
 
 Every key has a default; an unknown key, or a value of the wrong type, is a :class:`ConfigError`
-naming it. The type check, the ``[task]`` table as keywords, the reading back of a run's config and
+naming it. A resolved config is a :class:`BaselineConfig`, the baselines'
+:class:`ptl_mj.typed_config.RunConfig`. The type check, the ``[task]`` table as keywords, the reading back of a run's config and
 :class:`ConfigError` are :mod:`ptl_mj.typed_config`'s, shared with the learner's configs
 (:mod:`ptl_mj.learn.config`).
 """
@@ -22,12 +25,13 @@ naming it. The type check, the ``[task]`` table as keywords, the reading back of
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import re
 
 from ptl_mj import typed_config
 from ptl_mj.suite.task_config import SEEDS
-from ptl_mj.typed_config import ConfigError, typed
+from ptl_mj.typed_config import ConfigError, RunConfig, typed
 
 ALGOS = ("ppo", "sac", "dqn")
 OFF_POLICY = ("sac", "dqn")  # the algorithms with a replay buffer
@@ -63,6 +67,28 @@ DQN = {"symmetric_actions": False, "increment": 0.1, "learning_rate": 1e-4, "buf
 AGENT = {"ppo": PPO, "sac": SAC, "dqn": DQN}
 
 
+@dataclasses.dataclass(frozen=True)
+class BaselineConfig(RunConfig):
+    """A baseline's resolved config (:func:`build`): the top-level keys, the ``[task]`` table (the
+    keywords given, ``name`` and ``phased``) and the ``[baselines]`` table (the agent's settings,
+    every one), in the order a run directory's ``config.toml`` has them."""
+
+    name: str
+    seed: int
+    steps: int
+    model: str
+    task: dict
+    baselines: dict
+
+    @property
+    def algo(self) -> str:
+        return self.baselines["algo"]
+
+    @property
+    def phased(self) -> bool:
+        return self.task["phased"]
+
+
 def defaults(algo: str) -> dict:
     """The defaults of the ``[baselines]`` table for ``algo``."""
     if algo not in ALGOS:
@@ -75,25 +101,31 @@ def run_name(algo: str, phased: bool) -> str:
 
 
 def build(algo: str, task: str, phased: bool, steps: int, seed: int, noise: bool = True,
-          raw: dict | None = None, source: str = "config") -> dict:
+          raw: dict | None = None, source: str = "config") -> BaselineConfig:
     """A resolved config from the command line's choices and an optional parsed TOML ``raw``
-    (whose ``[baselines]`` and ``[task]`` entries override the defaults; the command line's
-    ``task``, ``steps`` and ``seed`` override ``raw``'s, and ``task`` or ``seed`` None takes
+    (whose ``model``, ``[baselines]`` and ``[task]`` entries override the defaults; the command
+    line's ``task``, ``steps`` and ``seed`` override ``raw``'s, and ``task`` or ``seed`` None takes
     ``raw``'s or the default; ``raw``'s ``baselines.algo``, if any, must be ``algo``)."""
     raw = copy.deepcopy(raw or {})
     if task is None:
         task = _table(raw, "task", source).get("name", "reach_stable")
     if seed is None:
-        seed = raw.get("seed", 0)
+        seed = raw.get("seed", typed_config.DEFAULT_SEED)
+    if "model" in _table(raw, "task", source):
+        raise ConfigError(f"{source}: task.model: the model is named at the top of the config "
+                          f"(model = {raw['task']['model']!r}), not in [task]")
+    from ptl_mj.learn.config import checked_model
+
+    model = checked_model(source, raw.get("model", typed_config.DEFAULT_MODEL))
     if "algo" in _table(raw, "baselines", source) and raw["baselines"]["algo"] != algo:
         raise ConfigError(f"{source}: baselines.algo = {raw['baselines']['algo']!r} but --algo is {algo}")
     name = raw.get("name", run_name(algo, bool(phased) or _table(raw, "task", source).get("phased") is True))
     if not isinstance(name, str) or not NAME.fullmatch(name):
         raise ConfigError(f"{source}: name must be letters, digits, '_', '-' or '.' (not only dots), got {name!r}")
-    unknown = sorted(set(raw) - {"name", "seed", "steps", "task", "baselines"})
+    unknown = sorted(set(raw) - {"name", "seed", "steps", "model", "task", "baselines"})
     if unknown:
         raise ConfigError(f"{source}: unknown key(s) {', '.join(map(repr, unknown))}; "
-                          "valid: name, seed, steps, [task], [baselines]")
+                          "valid: name, seed, steps, model, [task], [baselines]")
     agent = defaults(algo)
     for key, value in _table(raw, "baselines", source).items():
         if key == "algo":
@@ -114,8 +146,8 @@ def build(algo: str, task: str, phased: bool, steps: int, seed: int, noise: bool
         raise ConfigError(f"{source}: unknown task {task!r} (task.name, --task); valid: {', '.join(TASKS)}")
     if not noise:
         task_table.update(sensor_noise=False, execution_noise=False)
-    cfg = {"name": name, "seed": seed, "steps": steps,
-           "task": {"name": task, "phased": bool(phased), **task_table}, "baselines": agent}
+    cfg = BaselineConfig(name=name, seed=seed, steps=steps, model=model,
+                         task={"name": task, "phased": bool(phased), **task_table}, baselines=agent)
     check(cfg, source)
     return cfg
 
@@ -133,17 +165,21 @@ def _range(source, key, value, lo, hi, lo_open=False, hi_open=False, what="a num
         raise ConfigError(f"{source}: baselines.{key} must be {what} in {interval}, got {value!r}")
 
 
-def check(cfg: dict, source: str = "config") -> None:
-    """Range checks of the values a type check cannot catch, every one SB3 leaves unchecked
-    included (a bad value would train into NaN or fail deep inside SB3), and the memory the
-    networks and buffers need against what the machine has."""
-    b = cfg["baselines"]
-    seed, steps = cfg["seed"], cfg["steps"]
+def _check_run(seed, steps, b: dict) -> None:
+    """The seed and the sample budget (the command line's ``--seed`` and ``--steps``)."""
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT:
         raise ConfigError(f"seed (--seed) must be an integer in [0, 2**32), got {seed!r}")
     if isinstance(steps, bool) or not isinstance(steps, int) or not b["action_repeat"] <= steps <= STEPS_LIMIT:
         raise ConfigError(f"steps (--steps) must be an integer in [action_repeat ({b['action_repeat']}), 2**53], "
                           f"got {steps!r}")
+
+
+def check(cfg: BaselineConfig, source: str = "config") -> None:
+    """Range checks of the values a type check cannot catch, every one SB3 leaves unchecked
+    included (a bad value would train into NaN or fail deep inside SB3), and the memory the
+    networks and buffers need against what the machine has."""
+    b = cfg.baselines
+    _check_run(cfg.seed, cfg.steps, b)
     for key in ("action_repeat", "envs", "n_steps", "batch_size", "n_epochs", "buffer_size", "train_freq",
                 "gradient_steps", "target_update_interval"):
         if key in b and not 1 <= b[key] <= STEPS_LIMIT:
@@ -199,35 +235,35 @@ def check(cfg: dict, source: str = "config") -> None:
     _check_memory(cfg, source)
 
 
-def spaces(cfg: dict) -> tuple[int, int]:
+def spaces(cfg: BaselineConfig) -> tuple[int, int]:
     """(observation size, action size) of the config's model: its N muscles and M joints in the
     observation's entries (:func:`ptl_mj.suite.observation.observation_sizes`), N excitations."""
     from ptl_mj.learn.config import model_shape
     from ptl_mj.suite.observation import observation_sizes
 
-    muscles, joints = model_shape(typed_config.model_of(cfg))
+    muscles, joints = model_shape(cfg.model)
     return sum(size for _, size in observation_sizes(muscles, joints)), muscles
 
 
-def buffer_bytes(cfg: dict) -> int:
+def buffer_bytes(cfg: BaselineConfig) -> int:
     """Bytes of the agent's buffer, every entry counted as float64 (an upper bound: SB3 keeps
     actions, rewards and flags as float32): PPO's rollout (observation, action and 6 numbers per
     step and arm), SAC's and DQN's replay buffer of at most ``steps`` transitions (observation,
     next observation, action and 3 numbers each)."""
-    b = cfg["baselines"]
+    b = cfg.baselines
     n_obs, n_act = spaces(cfg)
     if b["algo"] == "ppo":
         return b["n_steps"] * b["envs"] * (n_obs + n_act + 6) * 8
-    transitions = min(b["buffer_size"], max(1, cfg["steps"] // b["action_repeat"]))
+    transitions = min(b["buffer_size"], max(1, cfg.steps // b["action_repeat"]))
     return transitions * (2 * n_obs + n_act + 3) * 8
 
 
-def memory_needed(cfg: dict) -> int:
+def memory_needed(cfg: BaselineConfig) -> int:
     """Bytes the agent allocates at least: its networks (float32 weights, gradients, Adam's two
     moments; PPO: policy and value, SAC: actor, two critics and their targets, DQN: the Q-network
     and its target; each as wide as the observation at both ends, an upper bound), its buffer
     (:func:`buffer_bytes`) and four batches of a replay buffer's transitions."""
-    b = cfg["baselines"]
+    b = cfg.baselines
     n_obs, n_act = spaces(cfg)
     widths = [n_obs + n_act, *b["net"], max(n_obs, n_act)]
     params = sum(a * c + c for a, c in zip(widths, widths[1:]))
@@ -238,30 +274,35 @@ def memory_needed(cfg: dict) -> int:
     return int(total)
 
 
-def _check_memory(cfg: dict, source: str) -> None:
+def _check_memory(cfg: BaselineConfig, source: str) -> None:
     from ptl_mj.resources import available_memory
 
     need, have = memory_needed(cfg), available_memory()
     if have is not None and need > have:
-        key = "buffer_size" if cfg["baselines"]["algo"] in OFF_POLICY else "net"
+        key = "buffer_size" if cfg.algo in OFF_POLICY else "net"
         raise ConfigError(f"{source}: baselines.net, baselines.{key} and baselines.batch_size need at least "
                           f"{need / 2**30:,.1f} GiB of memory; {have / 2**30:,.1f} GiB is available")
 
 
-def task_kwargs(cfg: dict) -> dict:
-    """Keywords for ``ptl_mj.gym.ReachEnv`` from ``[task]`` (``false`` noises become None, lists tuples)."""
-    return typed_config.task_keywords(cfg["task"])
+def task_kwargs(cfg: BaselineConfig) -> dict:
+    """The task's keywords for ``ptl_mj.gym.ReachEnv`` (beside ``model=cfg.model``) from ``[task]``
+    (``false`` noises become None, lists tuples)."""
+    return typed_config.task_keywords(cfg.task)
 
 
-def loads(text: str, source: str) -> dict:
+def loads(text: str, source: str) -> BaselineConfig:
     """A run directory's ``config.toml`` back as the resolved config."""
     return typed_config.loads(text, source, _rebuild)
 
 
-def _rebuild(raw: dict, source: str) -> dict:
-    """:func:`build` of a resolved config's TOML (what :func:`loads` reads back)."""
+def _rebuild(raw: dict, source: str) -> BaselineConfig:
+    """:func:`build` of a resolved config's TOML (what :func:`loads` reads back; a run directory
+    written before the model moved to the top has it in ``[task]``)."""
     try:
         b, t = raw["baselines"], raw["task"]
+        if isinstance(t, dict) and "model" in t and "model" not in raw:
+            raw = {**raw, "model": t["model"], "task": {k: v for k, v in t.items() if k != "model"}}
+            t = raw["task"]
         return build(b["algo"], t["name"], t.get("phased", True), raw["steps"], raw["seed"], raw=raw,
                      source=source)
     except KeyError as err:

@@ -21,7 +21,8 @@ key                meaning
 ``jobs``           runs trained at once (default 1)
 ``grace_steps``    ASHA's first rung in samples (default: none, every trial runs its whole budget)
 ``reduction_factor``  ASHA's η (default 3): rungs at grace_steps · η^k below ``steps``
-``[task]``         as in a baseline config (:mod:`ptl_mj.baselines.config`)
+``model``          as in a baseline config (:mod:`ptl_mj.baselines.config`; default the paper arm)
+``[task]``         as in a baseline config
 ``[baselines]``    settings every trial shares
 ``[space]``        ``key = { loguniform = [lo, hi] }``, ``{ uniform = [lo, hi] }``,
                    ``{ choice = [a, b, …] }``: a ``[baselines]`` key per entry
@@ -51,11 +52,12 @@ from ptl_mj.commands import command
 from ptl_mj.files import read_json, read_toml, write_json
 from ptl_mj.learn.config import dumps
 from ptl_mj.rundir import RunError
+from ptl_mj.typed_config import DEFAULT_MODEL
 
 SEARCH = "search.json"
 KINDS = ("loguniform", "uniform", "choice")
-KEYS = ("algo", "steps", "seeds", "trials", "seed", "noise", "jobs", "grace_steps", "reduction_factor", "task",
-        "baselines", "space")
+KEYS = ("algo", "steps", "seeds", "trials", "seed", "noise", "jobs", "grace_steps", "reduction_factor", "model",
+        "task", "baselines", "space")
 INTERRUPTED = "interrupted: the finished trials are in search.json; run the same command again to continue"
 
 
@@ -89,7 +91,8 @@ def load(path: Path) -> tuple[dict, dict]:
     settings = {"algo": raw["algo"], "steps": raw.get("steps"), "seeds": raw.get("seeds", [0, 1]),
                 "trials": raw.get("trials", 30), "seed": raw.get("seed", 0), "noise": raw.get("noise", True),
                 "jobs": raw.get("jobs", 1), "grace_steps": raw.get("grace_steps", raw.get("steps")),
-                "reduction_factor": raw.get("reduction_factor", 3), "task": raw.get("task", {}),
+                "reduction_factor": raw.get("reduction_factor", 3),
+                "model": raw.get("model", DEFAULT_MODEL), "task": raw.get("task", {}),
                 "baselines": raw.get("baselines", {})}
     for key in ("trials", "jobs", "seed", "grace_steps", "reduction_factor"):
         if isinstance(settings[key], bool) or not isinstance(settings[key], int) or settings[key] < (key != "seed"):
@@ -125,9 +128,9 @@ def _value(raw):
     return json.loads(raw) if isinstance(raw, str) else raw
 
 
-def trial_config(settings: dict, params: dict, seed, source: str = "search") -> dict:
+def trial_config(settings: dict, params: dict, seed, source: str = "search") -> configs.BaselineConfig:
     """The resolved baseline config of one run of a trial (``params``: the sampled ``[baselines]`` values)."""
-    raw = {"task": copy.deepcopy(settings["task"]),
+    raw = {"model": settings["model"], "task": copy.deepcopy(settings["task"]),
            "baselines": {**copy.deepcopy(settings["baselines"]), **{k: _value(v) for k, v in params.items()}}}
     return configs.build(settings["algo"], None, False, settings["steps"], seed, noise=settings["noise"],
                          raw=raw, source=source)
@@ -142,7 +145,7 @@ def rungs(settings: dict) -> list[int]:
     return [*out, settings["steps"]]
 
 
-def _train(cfg: dict, out: Path, samples: int) -> float | None:
+def _train(cfg: configs.BaselineConfig, out: Path, samples: int) -> float | None:
     """One run in its own process, trained (or resumed) to ``samples`` of its budget; its
     evaluation's mean hand error there, or None if the agent diverged (the trial then fails, as
     Optuna counts it)."""
@@ -150,12 +153,12 @@ def _train(cfg: dict, out: Path, samples: int) -> float | None:
     if not evaluation.is_file() or read_json(evaluation)["samples"] < samples:
         config = out.with_suffix(".toml")
         out.parent.mkdir(parents=True, exist_ok=True)
-        config.write_text(dumps({k: v for k, v in cfg.items() if k in ("name", "task", "baselines")}))
+        config.write_text(dumps({k: v for k, v in cfg.table().items() if k in ("name", "model", "task", "baselines")}))
         resume = ["--resume"] if (out / "policy.pt").is_file() else ["--force"]
-        cmd = [sys.executable, "-m", "ptl_mj.baselines", "--algo", cfg["baselines"]["algo"], "--steps",
-               str(cfg["steps"]), "--seed", str(cfg["seed"]), "--config", str(config), "--out", str(out),
+        cmd = [sys.executable, "-m", "ptl_mj.baselines", "--algo", cfg.baselines["algo"], "--steps",
+               str(cfg.steps), "--seed", str(cfg.seed), "--config", str(config), "--out", str(out),
                "--quiet", "--checkpoint-every", "10", *resume,
-               *(["--stop-at", str(samples)] if samples < cfg["steps"] else [])]
+               *(["--stop-at", str(samples)] if samples < cfg.steps else [])]
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0:
             lines = (done.stderr or done.stdout).strip().splitlines()

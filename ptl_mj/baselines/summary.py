@@ -50,14 +50,14 @@ def summarize(folder, last: int = 10) -> dict:
         if not rows or "mean_hand_error_cm" not in rows[0]:
             raise InputError(f"{run / 'metrics.csv'}: no training episode recorded (or no mean_hand_error_cm)")
         at_d1 = read_json(run / EVALUATION_D1, _EVALUATED) if (run / EVALUATION_D1).is_file() else None
-        groups.setdefault(f"{cfg['name']}/{cfg['task']['name']}", []).append((run, cfg, evaluation, rows, at_d1))
+        groups.setdefault(f"{cfg.name}/{cfg.task_name}", []).append((run, cfg, evaluation, rows, at_d1))
     out = {"last_episodes": last, "groups": {}}
     for key, members in sorted(groups.items()):
         name, _, task = key.rpartition("/")
         out["groups"][key] = {
-            "name": name, "task": task, "algo": members[0][1]["baselines"]["algo"],
-            "phased": members[0][1]["task"]["phased"], "runs": [m[0].name for m in members],
-            "seeds": [m[1]["seed"] for m in members],
+            "name": name, "task": task, "algo": members[0][1].baselines["algo"],
+            "phased": members[0][1].task["phased"], "runs": [m[0].name for m in members],
+            "seeds": [m[1].seed for m in members],
             "samples": _stats([m[2]["samples"] for m in members]),
             "episodes": _stats([m[2]["episodes"] for m in members]),
             "train_wall_s": _stats([m[2]["train_wall_s"] for m in members]),
@@ -69,7 +69,7 @@ def summarize(folder, last: int = 10) -> dict:
             **({"eval_d1_mean_hand_error_cm": _stats([m[4]["mean_hand_error_cm"] for m in members]),
                 "eval_d1_final_hand_error_cm": _stats([m[4]["final_hand_error_cm"] for m in members])}
                if all(m[4] is not None for m in members) else {}),
-            "settings": members[0][1]["baselines"],
+            "settings": members[0][1].baselines,
         }
     out["provenance"] = runs_provenance(runs)  # the versions and CPU the runs share (each run's provenance.json)
     return out

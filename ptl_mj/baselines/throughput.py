@@ -34,9 +34,9 @@ OVERRIDES = {"sac": {"envs": "envs", "batch_size": "batch_size", "gradient_steps
              "ppo": {"envs": "envs", "batch_size": "batch_size", "n_steps": "n_steps", "n_epochs": "n_epochs"}}
 
 
-def _sbx_agent(cfg: dict, env, seed: int):
+def _sbx_agent(cfg: configs.BaselineConfig, env, seed: int):
     """SBX's agent with :func:`ptl_mj.baselines.train.agent`'s settings (the ones SBX shares)."""
-    b = cfg["baselines"]
+    b = cfg.baselines
     if b["algo"] == "ppo":
         from sbx import PPO
 
@@ -47,7 +47,7 @@ def _sbx_agent(cfg: dict, env, seed: int):
     from sbx import SAC
 
     return SAC("MlpPolicy", env, learning_rate=b["learning_rate"], gamma=b["gamma"], seed=seed,
-               buffer_size=min(b["buffer_size"], cfg["steps"] // b["action_repeat"]),
+               buffer_size=min(b["buffer_size"], cfg.steps // b["action_repeat"]),
                batch_size=b["batch_size"], learning_starts=b["learning_starts"], tau=b["tau"],
                train_freq=b["train_freq"], gradient_steps=b["gradient_steps"], ent_coef=b["ent_coef"],
                policy_kwargs={"net_arch": list(b["net"])}, verbose=0)
@@ -61,7 +61,7 @@ def gradient_steps(b: dict, steps: int) -> float:
     return steps / (b["envs"] * b["train_freq"]) * b["gradient_steps"]
 
 
-def measure(cfg: dict, impl: str, steps: int, warmup: int) -> dict:
+def measure(cfg: configs.BaselineConfig, impl: str, steps: int, warmup: int) -> dict:
     """Samples/s of ``impl`` training ``cfg``'s agent on its environments: ``steps`` agent steps
     (PPO: whole rollouts) timed after ``warmup`` untimed ones."""
     import torch
@@ -69,7 +69,7 @@ def measure(cfg: dict, impl: str, steps: int, warmup: int) -> dict:
     torch.set_num_threads(1)  # as every baseline run
     vec = train.vec_env(cfg)
     try:
-        model = train.agent(cfg, vec, cfg["seed"]) if impl == "sb3" else _sbx_agent(cfg, vec, cfg["seed"])
+        model = train.agent(cfg, vec, cfg.seed) if impl == "sb3" else _sbx_agent(cfg, vec, cfg.seed)
         model.learn(warmup)
         before = model.num_timesteps
         start, cpu = time.perf_counter(), time.process_time()
@@ -78,7 +78,7 @@ def measure(cfg: dict, impl: str, steps: int, warmup: int) -> dict:
         steps = model.num_timesteps - before
     finally:
         vec.close()
-    b = cfg["baselines"]
+    b = cfg.baselines
     samples = steps * b["action_repeat"]
     settings = {key: b[key] for key in OVERRIDES[b["algo"]].values()}
     return {"impl": impl, "algo": b["algo"], **settings, "agent_steps": steps, "wall_s": round(wall, 2),
@@ -133,8 +133,8 @@ def _main(argv, algo: str) -> int:
     overrides = {key: getattr(args, option) for option, key in OVERRIDES[algo].items()}
     raw["baselines"] = {**raw.get("baselines", {}), **{k: v for k, v in overrides.items() if v is not None}}
     cfg = configs.build(algo, None, False, BUDGET, None, raw=raw, source=str(args.config))
-    if algo == "sac" and cfg["baselines"]["learning_starts"] >= args.warmup:
-        raise configs.ConfigError(f"--warmup must exceed baselines.learning_starts = {cfg['baselines']['learning_starts']}")
+    if algo == "sac" and cfg.baselines["learning_starts"] >= args.warmup:
+        raise configs.ConfigError(f"--warmup must exceed baselines.learning_starts = {cfg.baselines['learning_starts']}")
     os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
     results = {}  # (JAX on one core, as torch: set before SBX imports it)
     for impl in args.impl:

@@ -84,13 +84,13 @@ class ActionRepeat(gymnasium.Wrapper):
         return obs, total, terminated, truncated, info
 
 
-def _reach_env(cfg: dict) -> ReachEnv:
-    b = cfg["baselines"]
-    return ReachEnv(task=cfg["task"]["name"], reward=b["reward"], symmetric_actions=b["symmetric_actions"],
-                    **configs.task_kwargs(cfg))
+def _reach_env(cfg: configs.BaselineConfig) -> ReachEnv:
+    b = cfg.baselines
+    return ReachEnv(task=cfg.task_name, model=cfg.model, reward=b["reward"],
+                    symmetric_actions=b["symmetric_actions"], **configs.task_kwargs(cfg))
 
 
-def check_task(cfg: dict, source: str) -> None:
+def check_task(cfg: configs.BaselineConfig, source: str) -> None:
     """Build the task once, so that a keyword it rejects is a :class:`~ptl_mj.baselines.config.ConfigError`."""
     from ptl_mj.suite.ptl_arm import TaskArgumentError
 
@@ -104,16 +104,16 @@ def check_task(cfg: dict, source: str) -> None:
         raise configs.ConfigError(f"{source}: {err}") from None
 
 
-def make_env(cfg: dict) -> gymnasium.Env:
+def make_env(cfg: configs.BaselineConfig) -> gymnasium.Env:
     """The training environment of ``cfg`` (with :class:`ActionRepeat` when ``action_repeat`` > 1,
     and DQN's discrete excitation increments, :class:`ptl_mj.gym.increments.ExcitationIncrements`)."""
-    b = cfg["baselines"]
+    b = cfg.baselines
     env, k = _reach_env(cfg), b["action_repeat"]
     env = ActionRepeat(env, k) if k > 1 else env
     return ExcitationIncrements(env, b["increment"]) if b["algo"] == "dqn" else env
 
 
-def _worker_env(cfg: dict) -> gymnasium.Env:
+def _worker_env(cfg: configs.BaselineConfig) -> gymnasium.Env:
     """:func:`make_env` in a ``SubprocVecEnv`` worker, which leaves Ctrl-C to the main process
     (that closes the workers; they would otherwise each print a traceback)."""
     import signal
@@ -133,12 +133,12 @@ def learning_rate(b: dict):
     return b["learning_rate"]
 
 
-def agent(cfg: dict, env, seed: int, evaluation: bool = False):
+def agent(cfg: configs.BaselineConfig, env, seed: int, evaluation: bool = False):
     """A fresh SB3 agent of ``cfg`` on ``env`` (``evaluation``: a one-transition replay buffer, for
     loading weights into). SB3's own refusals become a :class:`~ptl_mj.baselines.config.ConfigError`."""
     from stable_baselines3 import DQN, PPO, SAC
 
-    b = cfg["baselines"]
+    b = cfg.baselines
     common = {"learning_rate": learning_rate(b), "gamma": b["gamma"], "seed": seed % configs.SEED_LIMIT,
               "device": "cpu", "verbose": 0}
     try:
@@ -146,7 +146,7 @@ def agent(cfg: dict, env, seed: int, evaluation: bool = False):
             return PPO("MlpPolicy", env, n_steps=b["n_steps"], batch_size=b["batch_size"], n_epochs=b["n_epochs"],
                        gae_lambda=b["gae_lambda"], clip_range=b["clip_range"], ent_coef=b["ent_coef"],
                        policy_kwargs={"net_arch": list(b["net"]), "log_std_init": b["log_std_init"]}, **common)
-        agent_steps = cfg["steps"] // b["action_repeat"]
+        agent_steps = cfg.steps // b["action_repeat"]
         if b["algo"] == "dqn":
             return DQN("MlpPolicy", env, buffer_size=1 if evaluation else min(b["buffer_size"], agent_steps),
                        learning_starts=b["learning_starts"], batch_size=b["batch_size"], tau=b["tau"],
@@ -168,18 +168,18 @@ def agent(cfg: dict, env, seed: int, evaluation: bool = False):
         raise
 
 
-def vec_env(cfg: dict, subproc: bool = False):
+def vec_env(cfg: configs.BaselineConfig, subproc: bool = False):
     """The ``envs`` training envs: batched (:class:`ptl_mj.gym.sb3.ReachSB3VecEnv`, every arm in one
     compiled call, bit for bit SB3's ``DummyVecEnv`` over :func:`make_env`), or in worker processes."""
     from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 
     from ptl_mj.gym.sb3 import ReachSB3VecEnv
 
-    b = cfg["baselines"]
+    b = cfg.baselines
     if subproc:
         vec = SubprocVecEnv([functools.partial(_worker_env, cfg)] * b["envs"], start_method="forkserver")
     else:
-        vec = ReachSB3VecEnv(cfg["task"]["name"], b["envs"], reward=b["reward"],
+        vec = ReachSB3VecEnv(cfg.task_name, b["envs"], model=cfg.model, reward=b["reward"],
                              symmetric_actions=b["symmetric_actions"], action_repeat=b["action_repeat"],
                              stagger=b["stagger"], **configs.task_kwargs(cfg))
         if b["algo"] == "dqn":
@@ -335,7 +335,7 @@ def _legacy_error(out: Path) -> RunError | None:
                     f"loaded since they could run code) and no {CHECKPOINT}; train it anew with --force")
 
 
-def prepare_run(out: Path, cfg: dict, resume: bool, force: bool) -> dict | None:
+def prepare_run(out: Path, cfg: configs.BaselineConfig, resume: bool, force: bool) -> dict | None:
     """Check the run directory before any work, changing nothing; returns the checkpoint to
     resume from (:func:`load_checkpoint`), if any."""
     rundir.check_out(out, resume, force)
@@ -347,11 +347,11 @@ def prepare_run(out: Path, cfg: dict, resume: bool, force: bool) -> dict | None:
         rundir.check_same_run(out, saved, cfg, budget="steps")
         if (out / CHECKPOINT).is_file():
             state = load_checkpoint(out / CHECKPOINT)
-            done = state["timesteps"] * cfg["baselines"]["action_repeat"]
-            if cfg["steps"] < done:
-                raise RunError(f"cannot resume {out} with --steps {cfg['steps']:,}: {done:,} samples are already "
+            done = state["timesteps"] * cfg.baselines["action_repeat"]
+            if cfg.steps < done:
+                raise RunError(f"cannot resume {out} with --steps {cfg.steps:,}: {done:,} samples are already "
                                "done (give at least that many, or --force to train anew)")
-            if cfg["baselines"]["algo"] in configs.OFF_POLICY and not (out / BUFFER).is_file():
+            if cfg.baselines["algo"] in configs.OFF_POLICY and not (out / BUFFER).is_file():
                 raise RunError(f"cannot resume {out}: {out / BUFFER} (the replay buffer) is missing")
         else:
             legacy = _legacy_error(out)
@@ -418,7 +418,7 @@ class _Recorder:
             return True
         samples = model.num_timesteps * self.run.repeat
         last = self.rows[-1] if self.rows else None
-        self.bar.update(min(samples, self.run.cfg["steps"]),
+        self.bar.update(min(samples, self.run.cfg.steps),
                         f"episodes={len(self.rows)}" + (f"  d={last['d']}  err={last['mean_hand_error_cm']:.2f} cm"
                                                         if last else ""))
         return True
@@ -427,7 +427,7 @@ class _Recorder:
 class _Run:
     def __init__(self, cfg, out, vec):
         self.cfg, self.out, self.vec = cfg, out, vec
-        self.repeat = cfg["baselines"]["action_repeat"]
+        self.repeat = cfg.baselines["action_repeat"]
         self.wall, self.t_start = 0.0, time.perf_counter()
 
     def phases(self) -> list[int]:
@@ -437,7 +437,7 @@ class _Run:
         """SAC's buffer, then ``policy.pt`` (the commit), then ``metrics.csv`` (a copy of its rows);
         a network whose weights are no longer finite is never saved: the run diverged."""
         _check_finite(model, len(rows))
-        if self.cfg["baselines"]["algo"] in configs.OFF_POLICY:
+        if self.cfg.baselines["algo"] in configs.OFF_POLICY:
             save_buffer(self.out / BUFFER, model)
         save_checkpoint(self.out / CHECKPOINT, model, self.vec, rows, self.phases(),
                         round(self.wall + time.perf_counter() - self.t_start, 3))
@@ -459,7 +459,7 @@ def _diverged(err: ValueError, episodes: int) -> FloatingPointError:
                               f"finite (try a smaller learning_rate): {str(err).splitlines()[0].rstrip(':')}")
 
 
-def train(cfg: dict, out, resume: bool = False, force: bool = False, progress: bool = True,
+def train(cfg: configs.BaselineConfig, out, resume: bool = False, force: bool = False, progress: bool = True,
           checkpoint_every: int = 1, subproc: bool = False, stop_at: int | None = None) -> dict:
     """Train ``cfg`` in ``out`` (or continue it); returns the evaluation episode's metrics.
 
@@ -500,26 +500,26 @@ def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started
     torch.set_num_threads(1)  # reproducible, and one core per run
     vec = vec_env(cfg, subproc)
     try:
-        model = agent(cfg, vec, cfg["seed"])
+        model = agent(cfg, vec, cfg.seed)
         rows, done = [], 0
         redo = [int(p.stem.removeprefix("evaluation_d")) for p in derived(out)
                 if p.stem.removeprefix("evaluation_d").isdigit()] if not force else []
         run = _Run(cfg, out, vec)
         if state is not None:
             restore(model, vec, state, out / CHECKPOINT)
-            if cfg["baselines"]["algo"] in configs.OFF_POLICY:
+            if cfg.baselines["algo"] in configs.OFF_POLICY:
                 load_buffer(out / BUFFER, model)
             rows, done, run.wall = list(state["rows"]), state["timesteps"], state["wall_s"]
-            model.set_random_seed((cfg["seed"] + done) % configs.SEED_LIMIT)
-            for i, d in enumerate(state["d"][:cfg["baselines"]["envs"]]):
+            model.set_random_seed((cfg.seed + done) % configs.SEED_LIMIT)
+            for i, d in enumerate(state["d"][:cfg.baselines["envs"]]):
                 vec.env_method("set_phase", d, indices=[i])
         started.append(True)
         _clear(out, force)
         atomic_write(out / CONFIG, learn_config.dumps(cfg))
         rundir.write_provenance(out, provenance.record())
         rundir.write_metrics(out / METRICS, rows)
-        total = cfg["steps"] // run.repeat
-        bar = Progress(cfg["steps"], what="step", rate_unit="samples", enabled=progress, start=done * run.repeat)
+        total = cfg.steps // run.repeat
+        bar = Progress(cfg.steps, what="step", rate_unit="samples", enabled=progress, start=done * run.repeat)
         recorder = _Recorder(run, rows, checkpoint_every, bar)
         if stop_at is not None:
             recorder.stop = -(-stop_at // run.repeat)
@@ -536,11 +536,11 @@ def _train(cfg, out, resume, force, progress, checkpoint_every, subproc, started
             raise _diverged(err, len(rows)) from None
         rundir.save_trajectory(out / TRAJECTORY, traj)
         result = {**metrics, "samples": int(model.num_timesteps) * run.repeat, "episodes": len(rows),
-                  "train_wall_s": round(wall, 1), "algo": cfg["baselines"]["algo"], "seed": cfg["seed"],
-                  "phased": cfg["task"]["phased"], "task": cfg["task"]["name"]}
+                  "train_wall_s": round(wall, 1), "algo": cfg.baselines["algo"], "seed": cfg.seed,
+                  "phased": cfg.task["phased"], "task": cfg.task_name}
         write_json(out / EVALUATION, result)
         for d in redo:  # --evaluate's files described the run before it changed: redo them
-            if cfg["task"]["phased"] or d == 1:
+            if cfg.task["phased"] or d == 1:
                 write_json(out / f"evaluation_d{d}.json", evaluate(cfg, model, vec, d=d)[0])
         return result
     except KeyboardInterrupt:
@@ -560,19 +560,19 @@ def _stop_waiting(vec) -> None:
         vec.waiting = False
 
 
-def evaluate(cfg: dict, model, vec, d: int) -> tuple[dict, dict]:
+def evaluate(cfg: configs.BaselineConfig, model, vec, d: int) -> tuple[dict, dict]:
     """One episode of the deterministic policy at phase ``d`` (the noise seeded by the run's seed):
     its metrics and its trajectory."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    b = cfg["baselines"]
+    b = cfg.baselines
     env, repeat = _reach_env(cfg), b["action_repeat"]
     normalize = vec.normalize_obs if isinstance(vec, VecNormalize) else (lambda o: o)
     agent_view = ExcitationIncrements(env, b["increment"]) if b["algo"] == "dqn" else None
     try:
-        if cfg["task"]["phased"]:
+        if cfg.task["phased"]:
             env.set_phase(d)
-        obs, _ = (agent_view or env).reset(seed=cfg["seed"])
+        obs, _ = (agent_view or env).reset(seed=cfg.seed)
         if agent_view is not None:
             obs = obs[:-agent_view.muscles]
         rows, truncated, step = [obs], False, 0
@@ -592,7 +592,7 @@ def evaluate(cfg: dict, model, vec, d: int) -> tuple[dict, dict]:
         o = np.array(rows)
         metrics = info["episode_metrics"]
         part = env.observation_slices  # the layout of the env's model
-        traj = episode_trajectory(env.task, cfg["task"]["name"], metrics["d"], o[:, part["excitation"]],
+        traj = episode_trajectory(env.task, cfg.task_name, metrics["d"], o[:, part["excitation"]],
                                   o[:, part["activation"]], o[:, part["tendon_force"]], model=env.model)
         return metrics, traj
     finally:
@@ -617,14 +617,14 @@ def reevaluate(out, d: int = 1) -> dict:
                 raise legacy
             raise RunError(f"{out} holds no finished baseline run: {out / name} is missing")
     cfg = configs.loads(read_text(out / CONFIG), str(out / CONFIG))
-    if not cfg["task"]["phased"] and d != 1:
+    if not cfg.task["phased"] and d != 1:
         raise RunError(f"{out} was trained with phased = false: its only phase is d = 1, got {d}")
     with rundir.RunLock(out):
         state = load_checkpoint(out / CHECKPOINT)
         torch.set_num_threads(1)
         vec = vec_env(cfg)
         try:
-            model = agent(cfg, vec, cfg["seed"], evaluation=True)
+            model = agent(cfg, vec, cfg.seed, evaluation=True)
             restore(model, vec, state, out / CHECKPOINT)
             try:
                 metrics, _ = evaluate(cfg, model, vec, d=d)

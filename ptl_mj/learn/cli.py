@@ -58,7 +58,7 @@ def main(argv=None) -> int:
             raise configs.ConfigError("--backend, --address and --storage apply to experiment configs; "
                                       f"{args.config} is a single run")
         cfg = build_config(args)
-        out = args.out or Path("runs") / f"{cfg['name']}-seed{cfg['seed']}"
+        out = args.out or Path("runs") / f"{cfg.name}-seed{cfg.seed}"
         rows = train(cfg, out, resume=args.resume, force=args.force, progress=not args.quiet)
     except (configs.ConfigError, RunError, InputError, FileNotFoundError, FloatingPointError, PhysicsError) as err:
         print(f"error: {err}", file=sys.stderr)

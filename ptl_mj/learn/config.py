@@ -9,6 +9,7 @@ key has a default; an unknown or mistyped key is an error naming it. The method 
 paper varies: phased targets (``ptl*``) or d = 1 (``qnet*``), noise on (``*_noise``) or off; the
 noise magnitudes come from ``[task]``.
 
+A resolved config is a :class:`LearnerConfig`, the learner's :class:`ptl_mj.typed_config.RunConfig`.
 The type check, the ``[task]`` table as keywords, the reading back of a run's config and
 :class:`ConfigError` are :mod:`ptl_mj.typed_config`'s, shared with :mod:`ptl_mj.baselines.config`.
 """
@@ -16,6 +17,7 @@ The type check, the ``[task]`` table as keywords, the reading back of a run's co
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import inspect
 import os
@@ -26,7 +28,7 @@ from ptl_mj.learn.qnet import QNetConfig
 from ptl_mj import files, suite, typed_config
 from ptl_mj.suite import ptl_arm
 from ptl_mj.suite.task_config import SEEDS
-from ptl_mj.typed_config import NOISES, ConfigError, typed
+from ptl_mj.typed_config import NOISES, ConfigError, RunConfig, typed
 
 METHODS = {  # method: (phased targets, noises)
     "qnet": (False, False),
@@ -37,9 +39,9 @@ METHODS = {  # method: (phased targets, noises)
 
 DEFAULTS = {
     "method": "ptl_noise",
-    "seed": 0,
+    "seed": typed_config.DEFAULT_SEED,
     "iterations": 500,
-    "model": "arm",  # "arm" (the paper arm), "arm26", or the path of an MJCF file
+    "model": typed_config.DEFAULT_MODEL,  # "arm" (the paper arm), "arm26", or the path of an MJCF file
     "task": None,  # filled below from the task factories' signature
     "qnet": {f.name: f.default for f in QNetConfig.__dataclass_fields__.values()},
     "state": {
@@ -54,7 +56,22 @@ TASKS = suite.TASKS_BY_DOMAIN["ptl_arm"]  # every model's tasks have these names
 _NOT_IN_TASK_TABLE = ("config", "phased", "random", "environment_kwargs", "model")
 
 
-def _task_defaults(model: str = "arm") -> dict:
+@dataclasses.dataclass(frozen=True)
+class LearnerConfig(RunConfig):
+    """A learner's resolved config (:func:`validate`): the top-level keys and the ``[task]``,
+    ``[qnet]`` and ``[state]`` tables, in the order :func:`dumps` writes them."""
+
+    method: str
+    seed: int
+    iterations: int
+    model: str
+    name: str
+    task: dict
+    qnet: dict
+    state: dict
+
+
+def _task_defaults(model: str = typed_config.DEFAULT_MODEL) -> dict:
     """``[task]``'s defaults for ``model``: its task factories' keyword defaults (their one home), as
     TOML values (tuples as lists; ``initial_d`` None as 0, which means T; other keywords whose default
     is None, such as the paper arm's ``goal_joint_angles``, are not in the table)."""
@@ -128,18 +145,18 @@ def load(name_or_path) -> dict:
     return validate(raw, source=str(path), name=path.stem)
 
 
-def with_overrides(cfg: dict, overrides: dict, source: str) -> dict:
+def with_overrides(cfg: LearnerConfig, overrides: dict, source: str) -> LearnerConfig:
     """``cfg`` with top-level values and table entries replaced by ``overrides``, validated anew."""
-    raw = dict(cfg)
+    raw = cfg.table()
     for key, value in overrides.items():
         raw[key] = {**raw[key], **value} if isinstance(value, dict) else value
-    return validate(raw, source=source, name=cfg["name"])
+    return validate(raw, source=source, name=cfg.name)
 
 
 NET_BYTES_PER_PARAMETER = 32  # float64 parameters, the checkpoint's copy, and room to spare
 
 
-def validate(raw: dict, source: str = "config", name: str = "config") -> dict:
+def validate(raw: dict, source: str = "config", name: str = "config") -> LearnerConfig:
     """``raw`` merged over :data:`DEFAULTS` and checked: every key and type, the seed's range, the
     network (:class:`~ptl_mj.learn.qnet.QNetConfig`, and its size against the memory available)
     and the task (built once, as training builds it). Returns the resolved config; any problem is a
@@ -147,7 +164,7 @@ def validate(raw: dict, source: str = "config", name: str = "config") -> dict:
     cfg = copy.deepcopy(DEFAULTS)
     cfg["name"] = _name(source, raw.get("name", name))
     if "model" in raw:
-        cfg["model"] = _model(source, raw["model"])
+        cfg["model"] = checked_model(source, raw["model"])
         cfg["task"] = _task_defaults(cfg["model"])
     for key, value in raw.items():
         if key in ("name", "model"):
@@ -177,13 +194,15 @@ def validate(raw: dict, source: str = "config", name: str = "config") -> dict:
     for key, value in cfg["state"].items():
         if not (value > 0 or (key == "target_velocity_scale" and value == 0)):
             raise ConfigError(f"{source}: state.{key} must be > 0, got {value}")
+    cfg = LearnerConfig(**cfg)
     _check_qnet(cfg, source)
     _check_task(cfg, source)
     return cfg
 
 
-def _model(source, value) -> str:
-    """A config's ``model``: a bundled name (:data:`ptl_mj.suite.MODEL_DOMAINS`) or an existing ``.xml`` file."""
+def checked_model(source: str, value) -> str:
+    """A config's ``model``: a bundled name (:data:`ptl_mj.suite.MODEL_DOMAINS`) or an existing
+    ``.xml`` file; else a :class:`ConfigError` naming ``source`` and the key."""
     if not isinstance(value, str):
         raise ConfigError(f"{source}: model must be a text (a bundled model or an MJCF path), got {value!r}")
     if value in suite.MODEL_DOMAINS:
@@ -223,10 +242,10 @@ def _name(source, value) -> str:
     return value
 
 
-def _check_qnet(cfg: dict, source: str) -> None:
+def _check_qnet(cfg: LearnerConfig, source: str) -> None:
     """Each [qnet] value alone, then together (u_min < u_max); then the network's size."""
     alone = {f.name: f.default for f in QNetConfig.__dataclass_fields__.values()} | {"u_min": 0.0, "u_max": 1.0}
-    for key, value in cfg["qnet"].items():
+    for key, value in cfg.qnet.items():
         try:
             QNetConfig(**{**alone, key: tuple(value) if isinstance(value, list) else value})
         except ValueError as err:
@@ -243,25 +262,25 @@ def _check_qnet(cfg: dict, source: str) -> None:
                           f"needs about {needed / 1e9:.3g} GB of memory; {available / 1e9:.3g} GB is available")
 
 
-def _check_task(cfg: dict, source: str) -> None:
+def _check_task(cfg: LearnerConfig, source: str) -> None:
     """Build the task once, as training will (noise values are checked even where the method turns
     the noise off), so that a bad [task] value is an error naming it before any run starts."""
     kwargs = task_kwargs(cfg)
-    t = cfg["task"]
+    t = cfg.task
     if t["sensor_noise"] is not False:
         kwargs["sensor_noise"] = tuple(t["sensor_noise"])
     if t["execution_noise"] is not False:
         kwargs["execution_noise"] = t["execution_noise"]
     try:
-        env = suite.load(suite.domain_of(cfg["model"])[0], t["name"], task_kwargs=kwargs)
+        env = suite.load(domain(cfg), t["name"], task_kwargs=kwargs)
     except ptl_arm.TaskArgumentError as err:
         raise ConfigError(f"{source}: {', '.join(f'task.{k}' for k in err.keywords)}: {err.reason}") from None
     env.physics.free()
 
 
-def steps(cfg: dict) -> int:
+def steps(cfg: LearnerConfig) -> int:
     """T, control steps per iteration: the task's duration in steps of ``ptl_arm.TIMESTEP``."""
-    return round(cfg["task"]["duration"] / ptl_arm.TIMESTEP)
+    return round(cfg.task["duration"] / ptl_arm.TIMESTEP)
 
 
 def step_overrides(iterations: int | None = None, steps: int | None = None) -> dict:
@@ -276,36 +295,36 @@ def step_overrides(iterations: int | None = None, steps: int | None = None) -> d
     return out
 
 
-def qnet_config(cfg: dict) -> QNetConfig:
+def qnet_config(cfg: LearnerConfig) -> QNetConfig:
     """The network of ``cfg``: 4M inputs (5M with the target velocity), 2N outputs for the model's
     N muscles and M joints."""
-    q = dict(cfg["qnet"])
+    q = dict(cfg.qnet)
     q["hidden"] = tuple(q["hidden"])
-    muscles, joints = model_shape(typed_config.model_of(cfg))
-    q["inputs"] = (5 if cfg["state"]["target_velocity_scale"] > 0 else 4) * joints
+    muscles, joints = model_shape(cfg.model)
+    q["inputs"] = (5 if cfg.state["target_velocity_scale"] > 0 else 4) * joints
     q["outputs"] = 2 * muscles
     return QNetConfig(**q)
 
 
-def domain(cfg: dict) -> str:
+def domain(cfg: LearnerConfig) -> str:
     """The ``ptl_mj.suite.load`` domain of ``cfg``'s model (a name, or the MJCF path)."""
-    return suite.domain_of(typed_config.model_of(cfg))[0]
+    return suite.domain_of(cfg.model)[0]
 
 
-def task_kwargs(cfg: dict, seed: int | None = None) -> dict:
-    """Keyword arguments for ``ptl_mj.suite.load(domain(cfg), cfg["task"]["name"], ...)``."""
-    phased, noisy = METHODS[cfg["method"]]
-    kwargs = typed_config.task_keywords(cfg["task"])  # lists as tuples, a false noise as None
+def task_kwargs(cfg: LearnerConfig, seed: int | None = None) -> dict:
+    """Keyword arguments for ``ptl_mj.suite.load(domain(cfg), cfg.task_name, ...)``."""
+    phased, noisy = METHODS[cfg.method]
+    kwargs = typed_config.task_keywords(cfg.task)  # lists as tuples, a false noise as None
     kwargs.update({
-        "phased": phased, "initial_d": cfg["task"]["initial_d"] or None,
+        "phased": phased, "initial_d": cfg.task["initial_d"] or None,
         **({} if noisy else dict.fromkeys(NOISES)),  # the method turns the noise off
-        "random": cfg["seed"] if seed is None else seed,
+        "random": cfg.seed if seed is None else seed,
     })
     return kwargs
 
 
-def dumps(cfg: dict) -> str:
-    """The resolved config as TOML (the subset this schema uses)."""
+def dumps(cfg: RunConfig | dict) -> str:
+    """A resolved config (either schema's) as TOML (the subset the schemas use)."""
     def value(v):
         if isinstance(v, bool):
             return "true" if v else "false"
@@ -318,6 +337,7 @@ def dumps(cfg: dict) -> str:
             return "[" + ", ".join(value(x) for x in v) + "]"
         raise TypeError(f"cannot write {v!r} as TOML")
 
+    cfg = cfg.table() if isinstance(cfg, RunConfig) else cfg
     lines = [f"{k} = {value(v)}" for k, v in cfg.items() if not isinstance(v, dict)]
     for table, entries in cfg.items():
         if isinstance(entries, dict):
@@ -328,6 +348,6 @@ def dumps(cfg: dict) -> str:
 _ESCAPES = {'"': '\\"', "\\": "\\\\"}  # TOML basic strings; control characters become \uXXXX
 
 
-def loads(text: str, source: str = "config") -> dict:
+def loads(text: str, source: str = "config") -> LearnerConfig:
     """A run directory's ``config.toml`` (or a checkpoint's config) back as the resolved config."""
     return typed_config.loads(text, source, validate)

@@ -121,7 +121,7 @@ def load(name_or_path) -> dict:
     return out
 
 
-# -- dotted keys: "task.kappa" is cfg["task"]["kappa"], "iterations" is cfg["iterations"]
+# -- dotted keys: "task.kappa" is cfg.task["kappa"], "iterations" is cfg.iterations
 
 def _flatten(table: dict, prefix: str = "", leaf=lambda v: not isinstance(v, dict)) -> dict:
     out = {}
@@ -257,7 +257,7 @@ def point_label(point: dict) -> str:
 
 
 def resolve(exp: dict, name: str, seed: int, point: dict | None = None, overrides: dict | None = None,
-            source: str | None = None) -> dict:
+            source: str | None = None) -> configs.LearnerConfig:
     """One run's config: the file, ``overrides`` of the experiment, the point, the command line's."""
     merged: dict = {}
     for layer in (exp.get("overrides") or {}, _nest(point or {}), overrides or {}, {"seed": seed}):
@@ -267,7 +267,7 @@ def resolve(exp: dict, name: str, seed: int, point: dict | None = None, override
     return configs.with_overrides(configs.load(name), merged, source=where)
 
 
-def runs(exp: dict, overrides: dict | None = None) -> list[tuple[str, dict]]:
+def runs(exp: dict, overrides: dict | None = None) -> list[tuple[str, configs.LearnerConfig]]:
     """(run directory name, resolved config) for every run of a grid experiment (or the paper's).
 
     Raises :class:`~ptl_mj.learn.config.ConfigError` for a run whose config does not validate,
@@ -311,7 +311,7 @@ def _refuse_repeats(exp, plan) -> None:
         seen[key] = directory
 
 
-def search_base(exp: dict, overrides: dict | None = None) -> list[tuple[int, dict]]:
+def search_base(exp: dict, overrides: dict | None = None) -> list[tuple[int, configs.LearnerConfig]]:
     """A search's (seed, config) before the trial's parameters; every dimension of the space is
     checked at its ends (or at each choice), its task built by :func:`ptl_mj.learn.config.validate`."""
     _check_overrides(exp, overrides)
@@ -325,7 +325,7 @@ def search_base(exp: dict, overrides: dict | None = None) -> list[tuple[int, dic
     return base
 
 
-def trial_config(base: dict, params: dict, source: str = "search trial") -> dict:
+def trial_config(base: configs.LearnerConfig, params: dict, source: str = "search trial") -> configs.LearnerConfig:
     """A base config with a trial's parameters (dotted key: value)."""
     clean = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in params.items()}
     return configs.with_overrides(base, _nest(clean), source=source)

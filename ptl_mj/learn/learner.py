@@ -29,17 +29,16 @@ from ptl_mj.learn.qnet import OnlineUpdate, QNetwork
 from ptl_mj.physics import actuation
 from ptl_mj.physics.arm import SIMULATION_LOCK
 from ptl_mj.suite.rollout import episode_trajectory
-from ptl_mj.typed_config import model_of
 
 
-def state_scales(cfg: dict) -> np.ndarray:
+def state_scales(cfg: configs.LearnerConfig) -> np.ndarray:
     """Per-input factors (1/scale), each repeated for the model's M joints; 5M inputs when the target
     velocity is one (state.target_velocity_scale > 0), else 4M."""
-    s = cfg["state"]
+    s = cfg.state
     scales = [s["angle_scale"], s["velocity_scale"], s["angle_scale"], s["error_scale"]]
     if s["target_velocity_scale"] > 0:
         scales.append(s["target_velocity_scale"])
-    return 1.0 / np.repeat(scales, configs.model_shape(model_of(cfg))[1])
+    return 1.0 / np.repeat(scales, configs.model_shape(cfg.model)[1])
 
 
 def state_vector(angles, velocities, target, target_velocity, scales) -> np.ndarray:
@@ -52,12 +51,12 @@ def state_vector(angles, velocities, target, target_velocity, scales) -> np.ndar
 class Learner:
     """The Q-network, its compiled online update and the task it trains on."""
 
-    def __init__(self, cfg: dict):
+    def __init__(self, cfg: configs.LearnerConfig):
         self.cfg = cfg
-        self.net = QNetwork(configs.qnet_config(cfg), seed=cfg["seed"])
+        self.net = QNetwork(configs.qnet_config(cfg), seed=cfg.seed)
         self.update = OnlineUpdate(self.net)
         self.scales = state_scales(cfg)
-        self.env = suite.load(configs.domain(cfg), cfg["task"]["name"], task_kwargs=configs.task_kwargs(cfg))
+        self.env = suite.load(configs.domain(cfg), cfg.task_name, task_kwargs=configs.task_kwargs(cfg))
         self.task, self.physics = self.env.task, self.env.physics
         self.compiled = episode.CompiledEpisode(self.physics, self.task, self.update, self.scales)
         self.episodes = 0  # completed: seeds the conventional network's exploration (plain data to checkpoint)
@@ -76,7 +75,7 @@ class Learner:
         s = state_vector(*task.observed(), self.scales)
         explore = None
         if update.conventional:  # ε-greedy draws of this episode, from the seed and the episode's number
-            explore = np.random.default_rng([self.cfg["seed"], self.episodes]).random((task.steps + 1, task.muscles))
+            explore = np.random.default_rng([self.cfg.seed, self.episodes]).random((task.steps + 1, task.muscles))
             u = update.act(update.q(s), np.zeros(task.muscles), explore[0])
         else:
             u = update.excitation(update.q(s))
@@ -94,8 +93,8 @@ class Learner:
         metrics["mean_excitation"] = float(total_u / (task.muscles * task.steps))
         if not math.isfinite(metrics["mean_excitation"]):
             raise FloatingPointError("the Q-network diverged: excitations are not finite")
-        traj = episode_trajectory(task, self.cfg["task"]["name"], metrics["d"], *rec,
-                                  model=self.cfg.get("model")) if record else None
+        traj = episode_trajectory(task, self.cfg.task_name, metrics["d"], *rec,
+                                  model=self.cfg.model) if record else None
         return metrics, traj
 
     # -- checkpoints
@@ -129,14 +128,14 @@ class Policy:
 
     ``policy(time_step) -> excitations``; ``task_name`` and ``task_kwargs`` rebuild its task."""
 
-    def __init__(self, cfg: dict, net_state: dict, d: int | None = None):
+    def __init__(self, cfg: configs.LearnerConfig, net_state: dict, d: int | None = None):
         self.cfg = cfg
         self.net = QNetwork(configs.qnet_config(cfg))
         self.net.load_state_dict(net_state)
         self.update = OnlineUpdate(self.net)
         self.scales = state_scales(cfg)
-        self.task_name = cfg["task"]["name"]
-        self.model, self.domain = model_of(cfg), configs.domain(cfg)
+        self.task_name = cfg.task_name
+        self.model, self.domain = cfg.model, configs.domain(cfg)
         self.task_kwargs = configs.task_kwargs(cfg)
         self.muscles = self.update.outputs // 2
         self.u = np.zeros(self.muscles)  # the conventional network's excitation, kept between steps

@@ -167,7 +167,7 @@ def _trainable(params: dict, spec: dict) -> None:
                 if experiment.begun(src):
                     shutil.copytree(src, work / name)
         first = runs[0][1]
-        ends = chunk_ends(first["iterations"], configs.steps(first), spec["every"], spec["rungs"])
+        ends = chunk_ends(first.iterations, configs.steps(first), spec["every"], spec["rungs"])
         for end in ends:
             if min(_done(work / name) for name, _ in runs) >= end:
                 continue
@@ -458,8 +458,8 @@ def prepare(exp: dict, out, overrides=None, resume=False, force=False, address=N
         for directory, cfg in plan:
             train.prepare_run(out / directory, cfg, resume=resume and experiment.begun(out / directory),
                               force=force, dry_run=True)
-        todo = [d for d, cfg in plan if not (resume and _done(out / d) >= cfg["iterations"])]
-        K = {d: cfg["iterations"] for d, cfg in plan}
+        todo = [d for d, cfg in plan if not (resume and _done(out / d) >= cfg.iterations)]
+        K = {d: cfg.iterations for d, cfg in plan}
         p.update(plan=plan, todo=todo, K=max(K.values()), trials=len(plan), iterations=sum(K.values()),
                  steps=float(np.mean([configs.steps(cfg) for _, cfg in plan])),
                  done={d: K[d] for d in K if d not in todo})

@@ -29,7 +29,7 @@ from ptl_mj.progress import Progress
 from ptl_mj.rundir import CHECKPOINT, COLUMNS, CONFIG, LOCK, METRICS, TRAJECTORY, RunError
 
 
-def prepare_run(out: Path, cfg: dict, resume: bool, force: bool, dry_run: bool = False) -> dict | None:
+def prepare_run(out: Path, cfg: configs.LearnerConfig, resume: bool, force: bool, dry_run: bool = False) -> dict | None:
     """Check the run directory before any work; returns the checkpoint to resume from, if any
     (:func:`ptl_mj.learn.learner.load_checkpoint`), else None (start at iteration 1).
 
@@ -58,7 +58,7 @@ def prepare_run(out: Path, cfg: dict, resume: bool, force: bool, dry_run: bool =
     return ckpt
 
 
-def _resume_point(out: Path, cfg: dict) -> dict | None:
+def _resume_point(out: Path, cfg: configs.LearnerConfig) -> dict | None:
     """The checkpoint ``resume`` continues from; None when the run completed no iteration."""
     if not (out / CONFIG).is_file():
         if (out / LOCK).is_file() and not rundir.holds_run(out):
@@ -80,8 +80,8 @@ def _resume_point(out: Path, cfg: dict) -> dict | None:
     differ = rundir.config_changes(ckpt["config"], cfg, budget="iterations")
     if differ:
         raise RunError(f"checkpoint {out / CHECKPOINT} does not match the config ({', '.join(differ)})")
-    if ckpt["iteration"] > cfg["iterations"]:
-        raise RunError(f"cannot resume {out} with K = {cfg['iterations']}: it has {ckpt['iteration']} "
+    if ckpt["iteration"] > cfg.iterations:
+        raise RunError(f"cannot resume {out} with K = {cfg.iterations}: it has {ckpt['iteration']} "
                        f"iterations done; give --iterations {ckpt['iteration']} or more (nothing was changed)")
     return ckpt
 
@@ -97,7 +97,7 @@ def _rows_in(path: Path) -> int:
     return sum(1 for line in lines[1:] if line.strip())
 
 
-def train(cfg: dict, out, resume: bool = False, force: bool = False, progress: bool = True) -> list[dict]:
+def train(cfg: configs.LearnerConfig, out, resume: bool = False, force: bool = False, progress: bool = True) -> list[dict]:
     """Run (or continue) the config's K iterations in ``out``. Returns the metrics rows."""
     out = Path(out)
     prepare_run(out, cfg, resume, force, dry_run=True)  # refuse before creating anything
@@ -110,7 +110,7 @@ def train(cfg: dict, out, resume: bool = False, force: bool = False, progress: b
             learner.close()
 
 
-def _train(learner: Learner, cfg: dict, out: Path, ckpt: dict | None, progress: bool) -> list[dict]:
+def _train(learner: Learner, cfg: configs.LearnerConfig, out: Path, ckpt: dict | None, progress: bool) -> list[dict]:
     rows, start = [], 0
     if ckpt is not None:
         learner.load_state(ckpt["learner"])
@@ -121,7 +121,7 @@ def _train(learner: Learner, cfg: dict, out: Path, ckpt: dict | None, progress: 
     rundir.write_metrics(out / METRICS, rows)  # the checkpoint's rows: repairs a metrics.csv left behind
     if ckpt is not None and ckpt.get("trajectory") is not None:
         _repair_trajectory(out / TRAJECTORY, ckpt)
-    total = cfg["iterations"]
+    total = cfg.iterations
     bar = Progress(total, what="iteration", rate_unit="steps", per_item=learner.task.steps,
                    enabled=progress, start=start)
     for k in range(start, total):

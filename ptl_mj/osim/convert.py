@@ -243,7 +243,6 @@ def convert(path, options: Options = Options()) -> Conversion:
     layout = kinematics.build(osim)
     sites: set[str] = set()
     geoms: set[str] = set()
-    muscles, tendons = [], []
     routes = []
     for m in osim.muscles:
         if m.flags.get("appliesForce") is False:

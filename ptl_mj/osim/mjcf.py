@@ -227,7 +227,7 @@ def write(model: Model) -> str:
     out.append("    </frame>\n  </worldbody>\n")
     if model.equalities:
         out.append("\n  <!-- joint equalities held near-rigidly (OpenSim's are exact): time constant 2 steps, impedance 0.9999 -->\n"
-                   f"  <equality>\n")
+                   "  <equality>\n")
         for e in model.equalities:
             out.append(_comment(e.comment, "    "))
             out.append(f"    <joint joint1={quoteattr(e.joint1)} joint2={quoteattr(e.joint2)} polycoef=\"{nums(e.polycoef)}\" "

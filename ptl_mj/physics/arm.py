@@ -13,7 +13,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ptl_mj.physics import actuation, model, names
+from ptl_mj.physics import model, names
 from ptl_mj.physics.model import SIMULATION_LOCK, callbacks_suspended, model_path  # noqa: F401 (re-exported)
 
 MUSCLES = names.MUSCLES  # re-exported: the muscle order of every per-muscle array

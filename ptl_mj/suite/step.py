@@ -38,7 +38,7 @@ from numba.core.extending import intrinsic
 
 from ptl_mj.physics.actuation import tendon_forces_at
 from ptl_mj.physics.muscle import DYNPRM_FIELDS
-from ptl_mj.suite.evaluation import direction_tables, evaluate_directed, posture_directions
+from ptl_mj.suite.evaluation import evaluate_directed, posture_directions
 from ptl_mj.suite.kinematics import call_model_data, libmujoco
 from ptl_mj.suite.observation import OBSERVATION_KEYS
 

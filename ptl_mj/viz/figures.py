@@ -53,28 +53,21 @@ class Run:
     def __init__(self, path: Path):
         self.path = path
         raw = parse_toml(read_text(path / "config.toml"), str(path / "config.toml"))
-        # a ptl_mj.baselines run has its own schema ([baselines]); figures need only its name
-        self.config = raw if "baselines" in raw else configs.validate(raw, str(path / "config.toml"),
-                                                                      raw.get("name", "config"))
+        if "baselines" in raw:  # a ptl_mj.baselines run (its own schema): figures need its name, method, model
+            self.config = raw
+            algo = str(raw["baselines"].get("algo", raw["name"]))  # phased: the name that command gives the run
+            self.name, self.method = raw["name"], f"{algo}_phased" if raw.get("task", {}).get("phased") else algo
+            self.model = str(model_of(raw))
+        else:
+            self.config = configs.validate(raw, str(path / "config.toml"), raw.get("name", "config"))
+            self.name, self.method, self.model = self.config.name, self.config.method, self.config.model
         rows = read_metrics(path)
         if not rows:
             raise ValueError(f"{path / 'metrics.csv'} has no iterations")
         self.metrics = {k: np.array([r[k] for r in rows]) for k in rows[0]}
-        self.name = self.config["name"]
-        self.method = _method_of(self.config)
-        self.model = str(model_of(self.config))
 
     def trajectory(self):
         return load_trajectory(self.path / "trajectory.npz")
-
-
-def _method_of(config) -> str:
-    """The run's method: a training config's ``method``; a ``ptl_mj.baselines`` config's algorithm,
-    ``_phased`` when its task has phased targets (the name that command gives such a run)."""
-    if "baselines" in config:
-        algo = str(config["baselines"].get("algo", config["name"]))
-        return f"{algo}_phased" if config.get("task", {}).get("phased") else algo
-    return str(config["method"])
 
 
 def find_runs(paths) -> list[Run]:
@@ -255,8 +248,8 @@ def make_figures(paths, out) -> list[Path]:
 
 
 def _physics_of(runs):
-    """The physics of the runs' model (their configs' ``model``; a baselines run's ``[task] model``,
-    the paper arm's if none); runs of different models are an error."""
+    """The physics of the runs' model (their configs' ``model``; a baselines run written before the
+    model moved to the top has it in ``[task]``; the paper arm's if none); runs of different models are an error."""
     found = sorted({r.model for r in runs})
     if len(found) > 1:
         raise ValueError(f"the runs are of different models ({', '.join(found)}): make figures per model")
