@@ -276,6 +276,9 @@ def test_figures_of_a_models_runs_take_the_method_from_the_config_and_draw_every
     error = drawn["fig6_error.png"].axes[0]
     assert [line.get_label() for line in error.get_lines()] == ["Q-network (n=1)", "PTL + noise (n=2)"]
     assert error.get_title().endswith(Path(model).name)  # the model under the title; no paper reference line
+    final = drawn["fig6_error.png"].axes[1]  # both measures: the final-posture error below
+    assert final.get_ylabel() == "final-posture error (cm)"
+    assert [line.get_label() for line in final.get_lines()] == ["Q-network (n=1)", "PTL + noise (n=2)"]
     excitation, force = drawn["fig8_excitation_force.png"].axes
     assert "runp0" in excitation.get_title()  # the showcase: the first PTL-with-noise run
     for ax in (excitation, force):

@@ -9,7 +9,8 @@ paper's four methods (and of the baselines) make Figs. 6-9, whatever their names
 Figs. 10-11. The runs must be of one model (their configs' ``model``): its muscles and joints, in
 its order, are what Figs. 8-11 draw. Written (PNG):
 
-- ``fig6_error.png``: mean hand error vs iteration, median and interquartile band over seeds;
+- ``fig6_error.png``: both measures vs iteration, the mean hand error and the final-posture
+  error, median and interquartile band over seeds;
 - ``fig7_allowed_error.png``: allowed error ē_T (eq. 14) and phase d vs iteration;
 - ``fig8_excitation_force.png``: u_i(t) and F_i^T(t) of every muscle, final iteration (first
   PTL-with-noise run);
@@ -130,15 +131,20 @@ def _model_title(title: str, model: str) -> str:
 
 
 def fig_error(curves, out, model=PAPER_ARM):
-    fig, ax = _figure(figsize=(7, 4.2))
+    """Fig. 6 with both measures: the mean hand error over each iteration (above) and the
+    final-posture error, the hand's distance from the goal at t = T (below)."""
+    fig, (ax, ax_final) = _figure(2, 1, figsize=(7, 7), sharex=True)
     for c in curves:
         _band(ax, c.runs, "mean_hand_error_cm", c.color, c.label)
+        _band(ax_final, c.runs, "final_hand_error_cm", c.color, c.label)
     if model == PAPER_ARM:  # the paper's number is its own arm's
         ax.axhline(0.746, color="k", lw=0.8, ls=":", label="paper, PTL + noise (0.746 cm)")
-    ax.set(yscale="log", xlabel="iteration", ylabel="mean hand error (cm)",
+    ax.set(yscale="log", ylabel="mean hand error (cm)",
            title=_model_title("Fig. 6: error against the precise trajectory (median, IQR over seeds)", model))
+    ax_final.set(yscale="log", xlabel="iteration", ylabel="final-posture error (cm)")
     ax.legend(fontsize=8)
-    ax.grid(alpha=0.3, which="both")
+    for a in (ax, ax_final):
+        a.grid(alpha=0.3, which="both")
     return _save(fig, out / "fig6_error.png")
 
 
