@@ -438,7 +438,7 @@ def prepare(exp: dict, out, overrides=None, resume=False, force=False, address=N
          "base": None, "plan": [], "todo": [], "prefix": None, "rungs": []}
     if search:
         base = experiment.search_base(exp, overrides)
-        K = base[0][1]["iterations"]
+        K = base[0][1].iterations
         grace = search["grace_period"] or max(1, K // 10)
         if search["scheduler"] == "asha":
             if grace > K:
