@@ -84,10 +84,6 @@ class BaselineConfig(RunConfig):
     def algo(self) -> str:
         return self.baselines["algo"]
 
-    @property
-    def phased(self) -> bool:
-        return self.task["phased"]
-
 
 def defaults(algo: str) -> dict:
     """The defaults of the ``[baselines]`` table for ``algo``."""
