@@ -30,14 +30,19 @@ docs: setup
 	$(PY) scripts/env_table.py
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
 
+# Every benchmark, each recorded (command, date, load, build, CPU, result) in results/bench/NAME.json
 bench: setup
-	$(PY) -m ptl_mj.bench step
-	$(PY) -m ptl_mj.bench env
-	$(PY) -m ptl_mj.bench train
-	$(PY) -m ptl_mj.bench train --runs 8
-	$(PY) -m ptl_mj.bench render
-	$(PY) -m ptl_mj.bench sweep
-	$(PY) -m ptl_mj.bench gym
+	$(PY) -m ptl_mj.bench --record results/bench/step.json step
+	$(PY) -m ptl_mj.bench --record results/bench/step_arm26.json step --model arm26
+	$(PY) -m ptl_mj.bench --record results/bench/env.json env
+	$(PY) -m ptl_mj.bench --record results/bench/train.json train
+	$(PY) -m ptl_mj.bench --record results/bench/train_runs8.json train --runs 8
+	$(PY) -m ptl_mj.bench --record results/bench/render.json render
+	$(PY) -m ptl_mj.bench --record results/bench/sweep.json sweep
+	$(PY) -m ptl_mj.bench --record results/bench/gym.json gym
+	$(PY) -m ptl_mj.bench --record results/bench/vec.json vec
+	$(PY) -m ptl_mj.bench --record results/bench/ppo.json ppo --impl sb3
+	$(PY) -m ptl_mj.bench --record results/bench/sac.json sac --impl sb3
 
 # The paper's experiment and its figures (results/paper/, README "Results")
 paper: setup

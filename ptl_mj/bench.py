@@ -48,6 +48,7 @@ import numpy as np
 
 from ptl_mj import rundir
 from ptl_mj.commands import CommandError, command
+from ptl_mj.files import write_json
 from ptl_mj.physics import actuation
 from ptl_mj.physics.arm import callbacks_suspended, load_physics, model_path
 
@@ -592,24 +593,83 @@ DELEGATED = {
 }
 
 
+class _Tee:
+    """A text stream that writes to ``stream`` and keeps the lines written (the result's JSON line)."""
+
+    def __init__(self, stream):
+        self.stream, self.text = stream, []
+
+    def write(self, text):
+        self.text.append(text)
+        return self.stream.write(text)
+
+    def flush(self):
+        self.stream.flush()
+
+    def last_json(self):
+        """The last line that parses as a JSON object, or None."""
+        for line in reversed("".join(self.text).splitlines()):
+            if line.startswith("{"):
+                try:
+                    return json.loads(line)
+                except ValueError:
+                    continue
+        return None
+
+
+def record(argv, result: dict, load_before: tuple) -> dict:
+    """The committed form of one benchmark: the command, when and where it ran (the provenance record:
+    versions, commit, lock, CPU), the load average before and after, and its result (the JSON line)."""
+    from datetime import datetime, timezone
+
+    from ptl_mj import provenance
+    return {"command": "python -m ptl_mj.bench " + " ".join(argv),
+            "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "load_average": {"before": list(load_before), "after": list(os.getloadavg())},
+            "cpus": os.cpu_count(), "provenance": provenance.record(), "result": result}
+
+
+def _run(what: str, args, rest) -> int:
+    if what in DELEGATED:
+        return DELEGATED[what][1](rest)
+    print(json.dumps(MEASURED[what][2](args)))
+    return 0
+
+
 @command("bench: interrupted; nothing was written")
 def main(argv=None) -> int:
-    """``python -m ptl_mj.bench WHAT [options]``; the exit status: 0 done, 2 bad input, 1 a failure
-    of the machine or a measurement that does not hold, 130 Ctrl-C."""
+    """``python -m ptl_mj.bench [--record FILE] WHAT [options]``; the exit status: 0 done, 2 bad
+    input, 1 a failure of the machine or a measurement that does not hold, 130 Ctrl-C. ``--record``
+    also writes :func:`record` of the run to FILE (as JSON) once it succeeds."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.bench", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--record", metavar="FILE", type=Path,
+                        help="also write the command, date, load, provenance and result to FILE (JSON)")
     sub = parser.add_subparsers(dest="what", required=True)
     for name, (help_text, add_arguments, _) in MEASURED.items():
         add_arguments(sub.add_parser(name, help=help_text))
     for name, (help_text, _) in DELEGATED.items():
         sub.add_parser(name, help=help_text, add_help=False)
     args, rest = parser.parse_known_args(argv)
-    if args.what in DELEGATED:
-        return DELEGATED[args.what][1](rest)
-    args = parser.parse_args(argv)
-    result = MEASURED[args.what][2](args)
-    print(json.dumps(result))
-    return 0
+    if args.what not in DELEGATED:
+        args = parser.parse_args(argv)
+    if args.record is None:
+        return _run(args.what, args, rest)
+    if args.record.suffix != ".json" or not args.record.parent.is_dir():
+        raise CommandError(f"--record {args.record}: give a .json file in an existing folder")
+    measured = argv[argv.index(args.what):]
+    load_before, tee = os.getloadavg(), _Tee(sys.stdout)
+    stdout, sys.stdout = sys.stdout, tee
+    try:
+        status = _run(args.what, args, rest)
+    finally:
+        sys.stdout = stdout
+    result = tee.last_json()
+    if status == 0 and result is not None:
+        write_json(args.record, record(measured, result, load_before))
+        print(f"recorded in {args.record}")
+    return status
 
 
 if __name__ == "__main__":

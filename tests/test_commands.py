@@ -120,6 +120,30 @@ def test_bench_measures_and_exits_0_with_json_last(argv):
     assert isinstance(json.loads(out.strip().splitlines()[-1]), dict)
 
 
+@pytest.mark.parametrize("argv", [("step", "--steps", "20", "--repeats", "1"), ("gym", "--steps", "20", "--repeats", "1")],
+                         ids=" ".join)
+def test_bench_record_writes_the_command_provenance_and_the_result(argv, tmp_path):
+    """``--record FILE`` keeps what the docs cite: the command, the date, the load, the build and CPU,
+    and the same result the JSON line printed (a measured and a delegated sub-command)."""
+    path = tmp_path / "bench.json"
+    code, out, err = quiet(bench.main, "--record", path, *argv)
+    assert code == 0, err
+    held = json.loads(path.read_text())
+    printed = [line for line in out.splitlines() if line.startswith("{")][-1]
+    assert held["result"] == json.loads(printed)
+    assert held["command"] == "python -m ptl_mj.bench " + " ".join(argv)
+    assert held["provenance"]["recorded"] and held["provenance"]["cpu"]["model"]
+    assert held["date"].startswith("20") and len(held["load_average"]["before"]) == 3
+
+
+def test_bench_record_refuses_a_path_it_cannot_write_and_writes_nothing_on_failure(tmp_path):
+    code, _, err = quiet(bench.main, "--record", tmp_path / "no_such_folder" / "b.json", "step")
+    assert code == 2 and "--record" in error_line(err)
+    path = tmp_path / "b.json"
+    code, _, err = quiet(bench.main, "--record", path, "step", "--steps", "0")
+    assert code == 2 and error_line(err) and not path.exists()
+
+
 @pytest.mark.slow  # worker processes (AsyncVectorEnv, SubprocVecEnv) start by forkserver
 def test_bench_vec_reports_each_n_against_both_limits():
     code, out, err = quiet(bench.main, "vec", "--envs", "1,2", "--arm-steps", "40", "--repeats", "1",
