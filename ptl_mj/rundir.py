@@ -398,12 +398,13 @@ def write_provenance(out, record: dict) -> None:
 
 
 def read_provenance(out) -> dict:
-    """The run's provenance record, or :data:`ptl_mj.provenance.NOT_RECORDED`'s form for a run
-    written before runs recorded it (or whose file is unreadable)."""
+    """The run's provenance record; for a run written before runs recorded it, the record of the
+    build that reproduced it where one did (``"recorded": false`` with ``"reproduced_by"``), else
+    :data:`ptl_mj.provenance.NOT_RECORDED`'s form (also for an unreadable file)."""
     try:
         held = json.loads((Path(out) / PROVENANCE).read_text(encoding="utf-8"))
-        if isinstance(held, dict) and held.get("recorded"):
-            return held
+        if isinstance(held, dict) and (held.get("recorded") or isinstance(held.get("reproduced_by"), dict)):
+            return held  # recorded when it ran, or a later build that reproduced it (python -m ptl_mj.verify --provenance)
     except (OSError, ValueError):
         pass
     return {"recorded": False, "note": "the versions and CPU that produced this run were not recorded"}

@@ -122,6 +122,34 @@ def test_verify_passes_a_faithful_run_and_flags_drift(tmp_path, capsys):
     assert verify.main([str(run), "--iterations", str(verify.MAX_ITERATIONS + 1)]) == 2
 
 
+def test_verify_provenance_records_the_reproducing_build_only_where_it_reproduces(tmp_path, capsys):
+    """``--provenance`` on a folder of runs: a run that did not record its build gets a
+    ``provenance.json`` naming this build once its first iterations reproduce (and the run's readers
+    report it); a run that drifted gets none; a run that recorded its own build is left as it is."""
+    import json
+
+    from ptl_mj.learn import verify
+
+    folder = tmp_path / "runs"
+    faithful, drifted, recorded = (_small_run(folder / name) for name in ("a-seed0", "b-seed0", "c-seed0"))
+    for run in (faithful, drifted):
+        (run / rundir.PROVENANCE).unlink()
+    rows = rundir.read_metrics(drifted)
+    rows[0]["mean_hand_error_cm"] *= 1 + 1e-7
+    rundir.write_metrics(drifted / rundir.METRICS, rows)
+    own = (recorded / rundir.PROVENANCE).read_text()
+
+    assert verify.main([str(folder), "--iterations", "2", "--provenance"]) == 1
+    assert "1 of 3 runs recorded their build" in capsys.readouterr().out
+    held = json.loads((faithful / rundir.PROVENANCE).read_text())
+    assert held["recorded"] is False and held["reproduced_by"]["recorded"] is True
+    assert held["reproduced_by"]["iterations"] == 2 and held["reproduced_by"]["largest_relative_difference"] <= verify.RELATIVE
+    assert rundir.read_provenance(faithful) == held
+    assert not (drifted / rundir.PROVENANCE).exists()
+    assert (recorded / rundir.PROVENANCE).read_text() == own
+    assert verify.main([str(tmp_path / "empty"), "--provenance"]) == 2
+
+
 def test_verify_summaries_compares_medians_with_the_spread_over_seeds(tmp_path, capsys):
     """``--summaries A B``: a median that moved less than B's IQR width passes (exit 0), one that
     moved more fails (exit 1), a method of one seed is reported without a verdict, a file that is

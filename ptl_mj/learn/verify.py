@@ -20,7 +20,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from ptl_mj import commands, files, rundir
+from ptl_mj import commands, files, provenance, rundir
 from ptl_mj.learn import config as configs
 from ptl_mj.learn import train
 
@@ -67,6 +67,34 @@ def check(run_dir: Path, iterations: int, scratch: Path) -> Check:
     return Check(str(run_dir), iterations, compare(rows, committed[:iterations]))
 
 
+def reproduction(c: Check) -> dict:
+    """The ``provenance.json`` of a run whose own build was not recorded, once this build has retrained
+    its first iterations within :data:`RELATIVE` (``c.within``): this build's record, the
+    iterations compared and the largest relative difference, under ``"reproduced_by"``."""
+    from datetime import datetime, timezone
+
+    return {"recorded": False,
+            "note": f"the build that produced this run was not recorded; the build in reproduced_by retrained "
+                    f"its first {c.iterations} iterations within {RELATIVE:.0e} (python -m ptl_mj.verify --provenance)",
+            "reproduced_by": {**provenance.record(), "iterations": c.iterations,
+                              "largest_relative_difference": max(c.differences.values()),
+                              "date": datetime.now(timezone.utc).isoformat(timespec="seconds")}}
+
+
+def run_dirs(paths) -> list[Path]:
+    """Each path that is a run directory (its config and metrics), or the run directories below it."""
+    out = []
+    for path in map(Path, paths):
+        if (path / rundir.CONFIG).is_file() or not path.is_dir():
+            out.append(path)
+            continue
+        below = sorted(p.parent for p in path.rglob(rundir.CONFIG) if (p.parent / rundir.METRICS).is_file())
+        if not below:
+            raise commands.CommandError(f"{path}: neither a run directory nor a folder of run directories")
+        out += below
+    return out
+
+
 SPREAD_KEYS = ("mean_hand_error_cm", "final_hand_error_cm")
 
 
@@ -111,9 +139,12 @@ def table(checks) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.verify", description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="*", type=Path, default=[Path(p) for p in SUBSET],
-                        help=f"committed run directories (default: {', '.join(SUBSET)})")
+                        help=f"committed run directories, or folders of them (default: {', '.join(SUBSET)})")
     parser.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS,
                         help=f"iterations to retrain per run, 1..{MAX_ITERATIONS} (default {DEFAULT_ITERATIONS})")
+    parser.add_argument("--provenance", action="store_true",
+                        help="for each run that did not record its build: write provenance.json naming this build "
+                             "where it reproduces the run within the tolerance (runs that recorded theirs are skipped)")
     parser.add_argument("--summaries", nargs=2, type=Path, metavar=("A", "B"),
                         help="instead: compare two experiments' summary.json per method (medians against B's "
                              "spread over seeds) and print the table; exit 1 where a median moved more than that")
@@ -133,6 +164,12 @@ def main(argv=None) -> int:
         return 0 if all(r["within"] is not False for r in rows) else 1
     if not 1 <= args.iterations <= MAX_ITERATIONS:
         raise commands.CommandError(f"--iterations {args.iterations}: the tolerance is measured for 1..{MAX_ITERATIONS}")
+    args.runs = run_dirs(args.runs)
+    if args.provenance:  # a run that recorded its own build needs no reproduction
+        held = [run for run in args.runs if rundir.read_provenance(run).get("recorded")]
+        args.runs = [run for run in args.runs if run not in held]
+        print(f"{len(held)} of {len(held) + len(args.runs)} runs recorded their build; retraining the other "
+              f"{len(args.runs)}", flush=True)
     for run in args.runs:
         for name in (rundir.CONFIG, rundir.METRICS):
             if not (run / name).is_file():
@@ -142,7 +179,10 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="ptl_mj-verify-") as scratch:
         for run in args.runs:
             checks.append(check(run, args.iterations, Path(scratch)))
-            print(f"{run}: {'within' if checks[-1].within else 'OUTSIDE'} the tolerance", flush=True)
+            print(f"[{len(checks)}/{len(args.runs)}] {run}: {'within' if checks[-1].within else 'OUTSIDE'} the "
+                  f"tolerance", flush=True)
+            if args.provenance and checks[-1].within:
+                files.write_json(run / rundir.PROVENANCE, reproduction(checks[-1]))
     print(table(checks))
     bad = [c.run for c in checks if not c.within]
     if bad:
