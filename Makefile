@@ -50,6 +50,7 @@ paper: setup
 
 # Figures 8-11 read the runs' trajectory.npz, which is not committed: run `make paper` (and
 # `python -m ptl_mj.train --config arm26_paper --out results/arm26`) first
+# (Figs. 6-7 need only the committed metrics: python -m ptl_mj.figures RUNS --out DIR --only 6,7)
 figures: setup
 	$(PY) -m ptl_mj.figures results/paper --out results/paper/figures
 	$(PY) -m ptl_mj.figures results/arm26 --out results/arm26/figures

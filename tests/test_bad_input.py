@@ -159,6 +159,11 @@ def test_figures_name_a_truncated_or_bad_metrics_file_and_an_unusable_out(tmp_pa
     assert figures.main([str(run), "--out", str(blocker)]) == 2
     assert f"cannot write to --out {blocker}" in one_error_line(capsys.readouterr().err)
     assert blocker.read_text() == "keep"
+    for only in ("5", "6,x", ""):
+        with pytest.raises(SystemExit) as refused:
+            figures.main([str(run), "--out", str(tmp_path / "figs"), "--only", only])
+        last = capsys.readouterr().err.strip().splitlines()[-1]  # argparse's usage line, then its error line
+        assert refused.value.code == 2 and "error: argument --only" in last
 
 
 def _motion(seconds=0.2):

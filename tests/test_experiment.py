@@ -64,6 +64,10 @@ def test_miniature_experiment_writes_summary_and_every_figure(tmp_path):
     assert on_disk["provenance"]["recorded"] and on_disk["provenance"]["versions"]["mujoco"]
     made_by = (tmp_path / "figs" / figures.PROVENANCE).read_text()
     assert f"mujoco {on_disk['provenance']['versions']['mujoco']}" in made_by and "ptl (seeds 0, 1)" in made_by
+    for run in out.glob("*-seed*"):  # committed runs keep no trajectory: Figs. 6-7 need only the metrics
+        (run / rundir.TRAJECTORY).unlink(missing_ok=True)
+    only = figures.make_figures([out], tmp_path / "curves", only=(6, 7))
+    assert {p.name for p in only} == {"fig6_error.png", "fig7_allowed_error.png", figures.PROVENANCE}
 
 
 def test_batched_runs_equal_runs_made_one_at_a_time(tmp_path):

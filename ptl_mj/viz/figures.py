@@ -17,6 +17,9 @@ its order, are what Figs. 8-11 draw. Written (PNG):
 - ``fig9_postures.png``: arm postures during the final iteration against the precise trajectory,
   and every joint's θ_j(t) against it;
 - ``fig10_p2p_stable.png``, ``fig11_p2p_unstable.png``: the point-to-point runs.
+
+``--only 6,7`` draws only the figures named: Figs. 6-7 read the runs' ``metrics.csv`` alone, so
+they can be redrawn for committed runs whose ``trajectory.npz`` is not kept.
 """
 
 from __future__ import annotations
@@ -235,7 +238,12 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def make_figures(paths, out) -> list[Path]:
+FIGURES = (6, 7, 8, 9, 10, 11)  # the figure numbers drawn, Figs. 6-7 from the metrics alone
+
+
+def make_figures(paths, out, only=FIGURES) -> list[Path]:
+    """Draw the figures numbered in ``only`` (:data:`FIGURES`) from the runs in ``paths`` into ``out``,
+    and ``PROVENANCE.md`` beside them; the paths written."""
     out = Path(out)
     runs = find_runs(paths)
     try:
@@ -247,7 +255,7 @@ def make_figures(paths, out) -> list[Path]:
         groups.setdefault(r.name, []).append(r)
     physics = _physics_of(runs)  # the arm's geometry, for postures and hand paths
     try:
-        written = _figures(physics, groups, out)
+        written = _figures(physics, groups, out, set(only))
     finally:
         physics.free()
     return written + [write_provenance(runs, out / PROVENANCE)]
@@ -276,19 +284,21 @@ def write_provenance(runs, path: Path) -> Path:
     return path
 
 
-def _figures(physics, groups, out) -> list[Path]:
+def _figures(physics, groups, out, only: set) -> list[Path]:
     written = []
     curves = method_curves(groups)
     if curves:
         model = curves[0].runs[0].model
-        written += [fig_error(curves, out, model), fig_allowed(curves, out, model)]
+        written += [fig(curves, out, model) for n, fig in ((6, fig_error), (7, fig_allowed)) if n in only]
         showcase = next(c.runs[0] for m in ("ptl_noise", "ptl", "qnet_noise", "qnet") + BASELINES[::-1]
                         for c in curves if c.method == m)
-        written.append(fig_excitation(showcase, out, physics.muscle_names()))
-        written.append(fig_motion(physics, showcase, out / "fig9_postures.png",
-                                  f"Fig. 9: final iteration of {showcase.path.name}"))
+        if 8 in only:
+            written.append(fig_excitation(showcase, out, physics.muscle_names()))
+        if 9 in only:
+            written.append(fig_motion(physics, showcase, out / "fig9_postures.png",
+                                      f"Fig. 9: final iteration of {showcase.path.name}"))
     for name, fig_no in zip(SINGLE, (10, 11)):
-        if name in groups:
+        if name in groups and fig_no in only:
             written.append(fig_motion(physics, groups[name][0], out / f"fig{fig_no}_{name}.png",
                                       f"Fig. {fig_no}: point-to-point from the "
                                       f"{name.split('_')[1]} start ({groups[name][0].path.name})"))
@@ -299,13 +309,27 @@ def _figures(physics, groups, out) -> list[Path]:
     return written
 
 
+def _figure_numbers(text: str) -> tuple[int, ...]:
+    """``--only``'s value: figure numbers among :data:`FIGURES`, comma-separated."""
+    try:
+        numbers = tuple(int(n) for n in text.split(","))
+    except ValueError:
+        numbers = ()
+    if not numbers or not set(numbers) <= set(FIGURES):
+        raise argparse.ArgumentTypeError(f"{text!r}: give figure numbers among {', '.join(map(str, FIGURES))}, "
+                                         f"comma-separated")
+    return numbers
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.figures", description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", help="run directories or folders of runs")
     parser.add_argument("--out", required=True, type=Path, help="folder for the PNGs")
+    parser.add_argument("--only", type=_figure_numbers, default=FIGURES, metavar="N,N",
+                        help="the figures to draw, e.g. 6,7 (those that need no trajectory; default all)")
     args = parser.parse_args(argv)
     try:
-        for path in make_figures(args.runs, args.out):
+        for path in make_figures(args.runs, args.out, args.only):
             print(path)
     except (FileNotFoundError, ValueError, OutputError) as err:  # bad input: a run, a file, --out
         print(f"error: {err}", file=sys.stderr)
