@@ -606,6 +606,9 @@ class _Tee:
     def flush(self):
         self.stream.flush()
 
+    def __getattr__(self, name):  # the rest of a text stream (encoding, isatty, ...): the stream's
+        return getattr(self.stream, name)
+
     def last_json(self):
         """The last line that parses as a JSON object, or None."""
         for line in reversed("".join(self.text).splitlines()):

@@ -136,6 +136,19 @@ def test_bench_record_writes_the_command_provenance_and_the_result(argv, tmp_pat
     assert held["date"].startswith("20") and len(held["load_average"]["before"]) == 3
 
 
+def test_bench_record_keeps_stdout_a_text_stream():
+    """Under ``--record`` the printed lines pass through a tee that is still a text stream to the
+    code it runs (Ray's import reads ``sys.stdout.encoding``): what it does not define is the
+    stream's."""
+    import io
+
+    stream = io.TextIOWrapper(io.BytesIO(), encoding="utf-8")
+    tee = bench._Tee(stream)
+    assert tee.encoding == "utf-8" and tee.isatty() is False
+    tee.write('{"a": 1}\n')
+    assert tee.last_json() == {"a": 1}
+
+
 def test_bench_record_refuses_a_path_it_cannot_write_and_writes_nothing_on_failure(tmp_path):
     code, _, err = quiet(bench.main, "--record", tmp_path / "no_such_folder" / "b.json", "step")
     assert code == 2 and "--record" in error_line(err)

@@ -25,7 +25,8 @@ The spec's ``[sets.NAME]`` say where the numbers are (a new result set is a new 
 - ``kind = "json"``, ``file = "..."``: any JSON record (CMC, the OpenSim validation, benchmarks).
 
 A value path is ``SET/CELL/MEASURE[/STAT][:DIGITS]`` for runs and evaluations (MEASURE a key of the
-record or an alias of :data:`MEASURES`), ``SET/KEY.KEY...[:DIGITS]`` for a JSON set. STAT is one of
+record or an alias of :data:`MEASURES`), ``SET/KEY.KEY...[:DIGITS]`` for a JSON set (a KEY
+that is a number indexes a list: ``bench_step/load_average.before.0``). STAT is one of
 :data:`STATS`; ``ci`` (the default) is the median over seeds with its bootstrap 95 % interval.
 
 Statistics (:func:`interval`, :func:`difference`): ``scipy.stats.bootstrap``, the percentile
@@ -299,6 +300,9 @@ def value(sources: Sources, path: str) -> str:
     if sources.kind(set_name) == "json":
         node = sources.record(set_name)
         for part in rest.split("."):
+            if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+                node = node[int(part)]  # a list's item by its index
+                continue
             if not isinstance(node, dict) or part not in node:
                 raise files.InputError(f"{sources.sets[set_name]['file']}: no {rest!r} (value {path})")
             node = node[part]
