@@ -20,6 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import stress
+import validation_record
 from ptl_mj.physics import actuation, load_physics
 
 
@@ -135,9 +136,20 @@ REPLAY_ANGLE_BAR = 1.0  # deg: MuJoCo's first-order body step over a 0.2 s fall 
 REPLAY_FORCE_BAR = 0.025  # of F0: the explicit tendon-body coupling during the first fast steps
 
 
+@pytest.fixture(scope="module")
+def replays():
+    """Each replay's maxima, written by validation_record (PTL_MJ_VALIDATION_OUT) when all have run."""
+    figures: dict = {}
+    yield figures
+    if len(figures) == len(BROKE):
+        validation_record.write("stability_opensim", figures, {"angle_deg": REPLAY_ANGLE_BAR,
+                                                               "force_percent_F0": 100 * REPLAY_FORCE_BAR},
+                                 "PTL_MJ_VALIDATION_OUT=results/validation python -m pytest tests/test_stability.py -k opensim")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed, broke", BROKE)
-def test_agrees_with_opensim_where_the_old_step_blew_up(seed, broke, tmp_path):
+def test_agrees_with_opensim_where_the_old_step_blew_up(seed, broke, tmp_path, replays):
     """As ``tests/test_arm26_opensim.py``'s forward dynamics (the wraps MuJoCo substitutes off on both
     sides), from the episode's posture and activations; ``-s`` prints the figures."""
     from opensim_arm26_ref import Arm26
@@ -165,6 +177,8 @@ def test_agrees_with_opensim_where_the_old_step_blew_up(seed, broke, tmp_path):
         d_force = (np.abs(np.array(force) - ref["tendon_force"]) / f0).max()
         print(f"replay of seed {seed} (old step broke at {broke} ms): max |dq| {d_angle:.3f} deg, "
                       f"max |dF| {100 * d_force:.2f} % F0")
+        replays[f"seed{seed}"] = {"broke_at_step": broke, "max_dq_deg": float(d_angle),
+                                  "max_dF_percent_F0": float(100 * d_force)}
         assert d_angle <= REPLAY_ANGLE_BAR and d_force <= REPLAY_FORCE_BAR
     finally:
         physics.free()

@@ -4,6 +4,7 @@ With ``PTL_MJ_VALIDATION_OUT=DIR`` set, the modules that compare against OpenSim
 maxima to ``DIR/<name>.json`` when they finish, with the command, the date and the provenance::
 
     PTL_MJ_VALIDATION_OUT=results/validation python -m pytest tests/test_opensim.py tests/test_arm26_opensim.py -k "not dense"
+    PTL_MJ_VALIDATION_OUT=results/validation python -m pytest tests/test_stability.py -k opensim
 
 Unset, nothing is written: the tests' assertions are what they check.
 """
@@ -18,8 +19,9 @@ COMMAND = ("PTL_MJ_VALIDATION_OUT=results/validation python -m pytest tests/test
            "tests/test_arm26_opensim.py -k \"not dense\"")
 
 
-def write(name: str, figures: dict, tolerances: dict) -> None:
-    """``figures`` (and the ``tolerances`` they are asserted against) to ``$PTL_MJ_VALIDATION_OUT/name.json``."""
+def write(name: str, figures: dict, tolerances: dict, command: str = COMMAND) -> None:
+    """``figures`` (and the ``tolerances`` they are asserted against) to ``$PTL_MJ_VALIDATION_OUT/name.json``,
+    with the ``command`` that writes them."""
     out = os.environ.get("PTL_MJ_VALIDATION_OUT")
     if not out or not figures:
         return
@@ -27,5 +29,5 @@ def write(name: str, figures: dict, tolerances: dict) -> None:
 
     Path(out).mkdir(parents=True, exist_ok=True)
     files.write_json(Path(out) / f"{name}.json", {
-        "command": COMMAND, "date": datetime.date.today().isoformat(), "provenance": provenance.record(),
+        "command": command, "date": datetime.date.today().isoformat(), "provenance": provenance.record(),
         "tolerances": tolerances, "figures": figures})
