@@ -636,7 +636,7 @@ def test_render_and_the_viewer_load_a_baseline_runs_files_without_running_code(f
 def test_a_diverged_agent_is_a_failed_run_not_a_traceback(tmp_path):
     out = tmp_path / "run"
     code, _, err = quiet(cli.main, *base_argv(out, "sac", 3000, "--set", "learning_rate=1.0", "--set",
-                                                    "normalize_reward=true"))
+                                                    "normalize_reward=true", "--checkpoint-every", "1"))
     assert code == 2 and "diverged" in one_error_line(err)
     assert not (out / "evaluation.json").exists()  # no result is reported
     import torch

@@ -86,8 +86,9 @@ def main(argv=None) -> int:
     parser.add_argument("--config", type=Path, help="a TOML file with [baselines] (and [task]) settings")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="one setting, e.g. learning_rate=1e-4, net=[128,128], task.kappa=0.03 (repeatable)")
-    parser.add_argument("--checkpoint-every", type=int, default=1, metavar="EPISODES",
-                        help="training episodes between checkpoints (default 1)")
+    parser.add_argument("--checkpoint-every", type=int, metavar="EPISODES",
+                        help="training episodes between checkpoints (default 1 for PPO, "
+                        f"{configs.OFF_POLICY_CHECKPOINT_EVERY} for SAC and DQN, whose checkpoint writes the replay buffer)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint "
                         "(with --seeds: keep the finished runs, continue the others, start the missing ones)")
     parser.add_argument("--force", action="store_true", help="overwrite a run in --out")
@@ -104,7 +105,7 @@ def main(argv=None) -> int:
         return _evaluate(argv)
     args = parser.parse_args(argv)
     runner = _runner()
-    if args.checkpoint_every < 1:
+    if args.checkpoint_every is not None and args.checkpoint_every < 1:
         raise configs.ConfigError(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
     raw = read_toml(args.config) if args.config else {}
     if args.envs is not None and isinstance(raw.get("baselines", {}), dict):

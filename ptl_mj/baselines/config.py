@@ -35,6 +35,7 @@ from ptl_mj.typed_config import ConfigError, RunConfig, typed
 
 ALGOS = ("ppo", "sac", "dqn")
 OFF_POLICY = ("sac", "dqn")  # the algorithms with a replay buffer
+OFF_POLICY_CHECKPOINT_EVERY = 25  # episodes between SAC's and DQN's checkpoints, which write the replay buffer
 NAME = re.compile(r"(?!\.+$)[A-Za-z0-9_.-]{1,64}")  # a run group's name: a path component everywhere
 TASKS = ("reach_stable", "reach_unstable")
 LR_SCHEDULES = ("constant", "linear")  # SB3's learning_rate as a function of the budget's fraction left

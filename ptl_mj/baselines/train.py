@@ -20,7 +20,9 @@ file                    contents
 ======================  =======================================================================
 
 A checkpoint (the replay buffer, then ``policy.pt``, whose rename is the commit) is written after every
-``checkpoint_every`` training episodes and at the end. Nothing in a run directory is unpickled:
+``checkpoint_every`` training episodes and at the end: by default after every episode for PPO and
+every :data:`ptl_mj.baselines.config.OFF_POLICY_CHECKPOINT_EVERY` for SAC and DQN, whose checkpoint writes the whole
+replay buffer (hundreds of MB at millions of samples). Nothing in a run directory is unpickled:
 ``policy.pt`` holds only tensors, numbers and strings and is read with
 ``torch.load(weights_only=True)`` into an agent rebuilt from the run's own ``config.toml``, the
 buffer with ``numpy.load(allow_pickle=False)``; the pickles of an earlier version (``model.zip``,
@@ -460,8 +462,11 @@ def _diverged(err: ValueError, episodes: int) -> FloatingPointError:
 
 
 def train(cfg: configs.BaselineConfig, out, resume: bool = False, force: bool = False, progress: bool = True,
-          checkpoint_every: int = 1, subproc: bool = False, stop_at: int | None = None) -> dict:
+          checkpoint_every: int | None = None, subproc: bool = False, stop_at: int | None = None) -> dict:
     """Train ``cfg`` in ``out`` (or continue it); returns the evaluation episode's metrics.
+
+    ``checkpoint_every``: training episodes between checkpoints (None: 1 for PPO,
+    :data:`ptl_mj.baselines.config.OFF_POLICY_CHECKPOINT_EVERY` for SAC and DQN).
 
     ``out`` is locked while it runs (:class:`ptl_mj.rundir.RunLock`): a second writer fails at once.
     A directory this call created is removed again if the run is refused before it starts.
@@ -470,6 +475,8 @@ def train(cfg: configs.BaselineConfig, out, resume: bool = False, force: bool = 
     pauses training after that many samples of the budget (a checkpoint and an evaluation, as at
     the end; ``resume`` continues with the budget's schedules: what a search's early stopping needs)."""
     out = Path(out)
+    if checkpoint_every is None:
+        checkpoint_every = configs.OFF_POLICY_CHECKPOINT_EVERY if cfg.baselines["algo"] in configs.OFF_POLICY else 1
     if out.exists() and not out.is_dir():
         raise RunError(f"--out {out} exists and is not a directory")
     created = not out.exists()
