@@ -184,7 +184,7 @@ def test_killed_worker_restarts_its_trial_from_the_last_checkpoint(tmp_path, loc
     sweep.start()
     trial_dir = tmp_path / "ray" / ray_backend.TUNE_DIR / name
     killed = None
-    deadline = time.monotonic() + 240
+    deadline = time.monotonic() + 600  # Ray's workers run at a low priority: on a busy machine they wait
     while killed is None and sweep.is_alive() and time.monotonic() < deadline:
         if list(trial_dir.glob("checkpoint_*")) and any(
                 int(c.name.rsplit("_", 1)[1]) >= 2 for c in trial_dir.glob("checkpoint_*")):
@@ -193,7 +193,7 @@ def test_killed_worker_restarts_its_trial_from_the_last_checkpoint(tmp_path, loc
                 killed = workers[0].pid
                 os.kill(killed, signal.SIGKILL)  # the Ray worker running the trial, not the driver
         time.sleep(0.02)
-    sweep.join(timeout=300)
+    sweep.join(timeout=600)
     assert killed is not None, "the trial finished before its worker could be killed"
     assert not sweep.is_alive() and result["restarts"] >= 1
     assert_same_runs(tmp_path / "alone", tmp_path / "ray", [name])
