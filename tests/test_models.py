@@ -297,9 +297,10 @@ def test_figure_curves_are_the_groups_methods_with_the_paper_groups_labels_and_c
         return [SimpleNamespace(method=method)]
 
     paper = {"ptl_noise": group("ptl_noise"), "qnet": group("qnet"), "p2p_stable": group("ptl_noise"),
-             "ppo": group("ppo")}
+             "ppo": group("ppo"), "arm26_tuned_dqn": group("dqn")}
     assert [(c.name, c.label, c.color) for c in figures.method_curves(paper)] == [
-        ("qnet", "Q-network", "tab:gray"), ("ptl_noise", "PTL + noise", "tab:red"), ("ppo", "PPO", "tab:olive")]
+        ("qnet", "Q-network", "tab:gray"), ("ptl_noise", "PTL + noise", "tab:red"), ("ppo", "PPO", "tab:olive"),
+        ("arm26_tuned_dqn", "DQN", "tab:brown")]  # every baseline algorithm gets a curve
     variants = figures.method_curves({"ptl_noise_b": group("ptl_noise"), "ptl_noise_a": group("ptl_noise")})
     assert [c.label for c in variants] == ["PTL + noise (ptl_noise_a)", "PTL + noise (ptl_noise_b)"]
     assert len({c.color for c in variants}) == 2

@@ -42,11 +42,13 @@ from ptl_mj.rundir import load_trajectory, read_metrics
 from ptl_mj.suite import ptl_arm
 
 METHODS = ("qnet", "qnet_noise", "ptl", "ptl_noise")
-BASELINES = ("ppo", "ppo_phased", "sac", "sac_phased")  # python -m ptl_mj.baselines runs (with noise)
+BASELINES = ("ppo", "ppo_phased", "sac", "sac_phased", "dqn", "dqn_phased")  # python -m ptl_mj.baselines runs (with noise)
 LABELS = {"qnet": "Q-network", "qnet_noise": "Q-network + noise", "ptl": "PTL", "ptl_noise": "PTL + noise",
-          "ppo": "PPO", "ppo_phased": "PPO, phased targets", "sac": "SAC", "sac_phased": "SAC, phased targets"}
+          "ppo": "PPO", "ppo_phased": "PPO, phased targets", "sac": "SAC", "sac_phased": "SAC, phased targets",
+          "dqn": "DQN", "dqn_phased": "DQN, phased targets"}
 COLORS = {"qnet": "tab:gray", "qnet_noise": "tab:orange", "ptl": "tab:blue", "ptl_noise": "tab:red",
-          "ppo": "tab:olive", "ppo_phased": "tab:green", "sac": "tab:pink", "sac_phased": "tab:purple"}
+          "ppo": "tab:olive", "ppo_phased": "tab:green", "sac": "tab:pink", "sac_phased": "tab:purple",
+          "dqn": "tab:brown", "dqn_phased": "tab:cyan"}
 SINGLE = ("p2p_stable", "p2p_unstable")  # the paper experiment's single runs (Figs. 10-11), by name
 PAPER_ARM = "arm"  # the model whose error the paper reports (Fig. 6's reference line)
 
