@@ -82,12 +82,14 @@ def test_bad_input_is_one_error_line_and_nothing_is_written(tmp_path, monkeypatc
 
 def test_a_json_value_path_reads_keys_list_items_and_text(tmp_path, monkeypatch):
     """``SET/KEY.KEY...[:DIGITS]``: a number rounded to DIGITS (3 by default), a KEY that is a number
-    indexes a list (a dict's keys that are numbers stay keys), text as it is; a missing key or an
-    index past the list's end is one error naming the file."""
+    indexes a list (a dict's keys that are numbers stay keys), a key holding dots (a search's
+    parameter) is matched whole, text as it is; a missing key or an index past the list's end is one
+    error naming the file."""
     (tmp_path / "results").mkdir()
     (tmp_path / "results" / "b.json").write_text(
         '{"date": "2026-12-24T03:52:58+00:00", "load_average": {"before": [3.5996, 3.3, 2.3]},'
-        ' "result": {"ratio": 1.5483, "n": {"64": {"x": 0.25}}}}')
+        ' "result": {"ratio": 1.5483, "n": {"64": {"x": 0.25}}},'
+        ' "best": {"params": {"qnet.lr": 0.0760363, "qnet.hidden": [64, 32], "qnet": {"lr": 9.0}}}}')
     (tmp_path / "results" / "tables.toml").write_text('[sets.b]\nkind = "json"\nfile = "results/b.json"\n')
     monkeypatch.setattr(docs, "ROOT", tmp_path)
     sources = docs.Sources(docs.load_spec(tmp_path / "results" / "tables.toml"))
@@ -96,7 +98,9 @@ def test_a_json_value_path_reads_keys_list_items_and_text(tmp_path, monkeypatch)
     assert docs.value(sources, "b/load_average.before.0:1") == "3.6"
     assert docs.value(sources, "b/result.n.64.x:2") == "0.25"
     assert docs.value(sources, "b/date") == "2026-12-24T03:52:58+00:00"
-    for path in ("b/load_average.before.3", "b/result.nope"):
+    assert docs.value(sources, "b/best.params.qnet.lr") == "0.076"  # the whole key before the nested one
+    assert docs.value(sources, "b/best.params.qnet.hidden.1:0") == "32"
+    for path in ("b/load_average.before.3", "b/result.nope", "b/best.params.qnet.gamma"):
         with pytest.raises(files.InputError, match="results/b.json: no"):
             docs.value(sources, path)
 

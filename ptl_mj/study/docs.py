@@ -26,8 +26,10 @@ The spec's ``[sets.NAME]`` say where the numbers are (a new result set is a new 
 
 A value path is ``SET/CELL/MEASURE[/STAT][:DIGITS]`` for runs and evaluations (MEASURE a key of the
 record or an alias of :data:`MEASURES`), ``SET/KEY.KEY...[:DIGITS]`` for a JSON set (a KEY
-that is a number indexes a list: ``bench_step/load_average.before.0``). STAT is one of
-:data:`STATS`; ``ci`` (the default) is the median over seeds with its bootstrap 95 % interval.
+that is a number indexes a list: ``bench_step/load_average.before.0``; a key that holds dots
+itself, as a search's ``qnet.lr``, is matched whole: ``search_study_qnet/search.best.params.qnet.lr``).
+STAT is one of :data:`STATS`; ``ci`` (the default) is the median over seeds with its bootstrap
+95 % interval.
 
 Statistics (:func:`interval`, :func:`difference`): ``scipy.stats.bootstrap``, the percentile
 method, :data:`RESAMPLES` resamples from ``numpy.random.default_rng(SEED)`` anew for every
@@ -298,14 +300,17 @@ def value(sources: Sources, path: str) -> str:
         raise files.InputError(f"value {path}:{digits}: digits must be an integer") from None
     set_name, _, rest = path.partition("/")
     if sources.kind(set_name) == "json":
-        node = sources.record(set_name)
-        for part in rest.split("."):
-            if isinstance(node, list) and part.isdigit() and int(part) < len(node):
-                node = node[int(part)]  # a list's item by its index
+        node, parts = sources.record(set_name), rest.split(".")
+        while parts:
+            if isinstance(node, list) and parts[0].isdigit() and int(parts[0]) < len(node):
+                node = node[int(parts.pop(0))]  # a list's item by its index
                 continue
-            if not isinstance(node, dict) or part not in node:
+            # a key that itself holds dots (a search's "qnet.lr"): the longest one the record has
+            n = next((n for n in range(len(parts), 0, -1)
+                      if isinstance(node, dict) and ".".join(parts[:n]) in node), 0)
+            if not n:
                 raise files.InputError(f"{sources.sets[set_name]['file']}: no {rest!r} (value {path})")
-            node = node[part]
+            node, parts = node[".".join(parts[:n])], parts[n:]
         if isinstance(node, bool) or not isinstance(node, (int, float)):
             return str(node)
         return _fmt(float(node), 3 if ndigits is None else ndigits)
