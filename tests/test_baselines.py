@@ -8,6 +8,7 @@ pytest.importorskip("stable_baselines3", reason="the gym extra is not installed 
 
 import dataclasses
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -300,8 +301,6 @@ def test_a_run_holds_no_pickle_and_loads_weights_only(finished):
 @pytest.mark.parametrize("name", ["policy.pt", "policy.pt in a tensor's place", "replay_buffer.npz",
                                   "model.zip", "vecnormalize.pkl", "replay_buffer.pkl"])
 def test_a_crafted_pickle_in_a_run_directory_runs_no_code(finished, tmp_path, name):
-    import shutil
-
     import torch
 
     run = tmp_path / "run"
@@ -342,8 +341,6 @@ def test_a_trajectory_holding_objects_is_refused(tmp_path):
 
 @pytest.mark.slow
 def test_a_missing_or_truncated_file_the_evaluation_needs_is_named(finished, tmp_path):
-    import shutil
-
     import torch
 
     run = tmp_path / "run"
@@ -673,3 +670,11 @@ def test_the_memory_estimate_is_the_real_buffers_size(algo, model, task):
         assert configs.memory_needed(cfg) > configs.buffer_bytes(cfg)
     finally:
         env.close()
+
+
+def test_summary_lists_a_groups_seeds_in_numeric_order(tmp_path):
+    for seed in (10, 2, 5):  # committed runs: seed10's folder sorts before seed2's by name
+        shutil.copytree(ROOT / "results" / "baselines" / f"ppo-seed{seed}", tmp_path / f"ppo-seed{seed}")
+    assert summary.main([str(tmp_path)]) == 0
+    group = json.loads((tmp_path / "summary.json").read_text())["groups"]["ppo/reach_stable"]
+    assert group["seeds"] == [2, 5, 10] and group["runs"] == ["ppo-seed2", "ppo-seed5", "ppo-seed10"]

@@ -53,6 +53,7 @@ def summarize(folder, last: int = 10) -> dict:
         groups.setdefault(f"{cfg.name}/{cfg.task_name}", []).append((run, cfg, evaluation, rows, at_d1))
     out = {"last_episodes": last, "groups": {}}
     for key, members in sorted(groups.items()):
+        members.sort(key=lambda m: m[1].seed)  # by seed, not by folder name (seed10 before seed2)
         name, _, task = key.rpartition("/")
         out["groups"][key] = {
             "name": name, "task": task, "algo": members[0][1].baselines["algo"],
