@@ -159,6 +159,22 @@ def test_a_search_records_each_trial_and_continues_where_it_stopped(tmp_path, ca
     assert record["trials"][0] == first[0] and len(record["trials"]) == 2
     assert record["best"]["score"] == min(t["score"] for t in record["trials"])
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == record["best"]
+    assert search.main(["--config", str(config), "--out", str(tmp_path / "whole"), "--quiet"]) == 0
+    whole = json.loads((tmp_path / "whole" / "search.json").read_text())["trials"]
+    assert [t["params"] for t in whole] == [t["params"] for t in record["trials"]]  # as if never stopped
+
+
+def test_a_search_record_its_sampler_does_not_draw_is_refused_before_any_training(tmp_path, capsys):
+    config, out = tmp_path / "search.toml", tmp_path / "out"
+    config.write_text(SEARCH.format(trials=2))
+    out.mkdir()
+    trial = {"number": 0, "params": {"learning_rate": 0.5, "net": [8]}, "samples": 100, "scores": [1.0],
+             "score": 1.0, "rungs": {"100": 1.0}}
+    (out / "search.json").write_text(json.dumps({"trials": [trial]}))
+    code = search.main(["--config", str(config), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: ") and "search.json: trial 1 is not what" in err
+    assert len(err.strip().splitlines()) == 1 and sorted(p.name for p in out.iterdir()) == ["search.json"]
 
 
 def test_seeds_train_an_experiment_of_runs_and_resume_keeps_the_finished_ones(tmp_path, capsys):

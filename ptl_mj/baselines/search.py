@@ -30,7 +30,9 @@ key                meaning
 
 Trials are ``DIR/trial-NNN/seed<S>`` (each a baseline run directory); ``DIR/search.json`` holds
 every finished trial's settings and score and names the best; it is rewritten after each trial,
-so an interrupted search continues from its finished trials (a trial's finished runs are kept).
+so an interrupted search continues from its finished trials (a trial's finished runs are kept):
+the sampler draws the finished trials again, so the trials that follow are those an uninterrupted
+search draws.
 """
 
 from __future__ import annotations
@@ -179,14 +181,19 @@ def search(config: Path, out: Path, progress: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     record = out / SEARCH
     done = read_json(record)["trials"] if record.is_file() else []
+    if len(done) >= settings["trials"]:
+        return read_json(record)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=settings["seed"]))
-    for t in done:
-        params = {k: json.dumps(v) if hasattr(distributions[k], "choices") else v for k, v in t["params"].items()}
-        failed = t["score"] is None
-        study.add_trial(optuna.trial.create_trial(
-            params=params, distributions=distributions, value=None if failed else t["score"],
-            state=optuna.trial.TrialState.FAIL if failed else optuna.trial.TrialState.COMPLETE))
+    for t in done:  # drawn again, so the sampler goes on as an uninterrupted search would
+        trial = study.ask(distributions)
+        if {k: _value(v) for k, v in trial.params.items()} != t["params"]:
+            raise configs.ConfigError(f"{record}: trial {t['number'] + 1} is not what this config's sampler "
+                                      "draws (seed, [space]); it cannot be continued")
+        if t["score"] is None:
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        else:
+            study.tell(trial, t["score"])
     with ThreadPoolExecutor(settings["jobs"]) as pool:
         for number in range(len(done), settings["trials"]):
             trial = study.ask(distributions)
