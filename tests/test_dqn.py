@@ -2,6 +2,7 @@
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from ptl_mj.gym import ReachEnv  # noqa: E402
 from ptl_mj.gym.increments import ExcitationIncrements, VecExcitationIncrements, increment_signs  # noqa: E402
 from ptl_mj.gym.sb3 import ReachSB3VecEnv  # noqa: E402
 
+ROOT = Path(__file__).resolve().parents[1]
 SHORT = {"duration": 0.02, "execution_noise": None}
 DQN_TINY = ["--set", "task.duration=0.05", "--set", "net=[8]", "--set", "action_repeat=5", "--set",
             "learning_starts=10", "--set", "batch_size=8", "--set", "increment=0.2", "--quiet"]
@@ -162,6 +164,19 @@ def test_a_search_records_each_trial_and_continues_where_it_stopped(tmp_path, ca
     assert search.main(["--config", str(config), "--out", str(tmp_path / "whole"), "--quiet"]) == 0
     whole = json.loads((tmp_path / "whole" / "search.json").read_text())["trials"]
     assert [t["params"] for t in whole] == [t["params"] for t in record["trials"]]  # as if never stopped
+
+
+@pytest.mark.parametrize("where, departs", [
+    ("results/arm26_fair/search/dqn", 24), ("results/study/search/dqn_noise", 11),  # docs/reproducibility.md
+    ("results/arm26_fair/search/ppo", None), ("results/arm26_fair/search/sac", None), ("results/study/search/ppo", None),
+])
+def test_each_committed_search_is_its_samplers_draws_up_to_where_the_docs_say_it_was_resumed(where, departs):
+    import optuna
+
+    record = json.loads((ROOT / where / "search.json").read_text())
+    settings, distributions = search.load(ROOT / record["config"])
+    study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=settings["seed"]))
+    assert search.replay(study, distributions, record["trials"]) == departs
 
 
 def test_a_search_record_its_sampler_does_not_draw_is_refused_before_any_training(tmp_path, capsys):

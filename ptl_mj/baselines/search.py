@@ -173,6 +173,23 @@ def _train(cfg: configs.BaselineConfig, out: Path, samples: int) -> float | None
     return float(read_json(evaluation)["mean_hand_error_cm"])
 
 
+def replay(study, distributions: dict, done: list[dict]) -> int | None:
+    """Draw the finished trials ``done`` (``search.json``'s) again and tell ``study`` their scores,
+    so its sampler goes on as an uninterrupted search would; the index of the first trial it
+    does not draw (the replay stops there), or None."""
+    import optuna
+
+    for index, t in enumerate(done):
+        trial = study.ask(distributions)
+        if {k: _value(v) for k, v in trial.params.items()} != t["params"]:
+            return index
+        if t["score"] is None:
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        else:
+            study.tell(trial, t["score"])
+    return None
+
+
 def search(config: Path, out: Path, progress: bool = True) -> dict:
     """Run (or continue) the search of ``config`` in ``out``; returns ``search.json``'s content."""
     import optuna
@@ -185,15 +202,10 @@ def search(config: Path, out: Path, progress: bool = True) -> dict:
         return read_json(record)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=settings["seed"]))
-    for t in done:  # drawn again, so the sampler goes on as an uninterrupted search would
-        trial = study.ask(distributions)
-        if {k: _value(v) for k, v in trial.params.items()} != t["params"]:
-            raise configs.ConfigError(f"{record}: trial {t['number'] + 1} is not what this config's sampler "
-                                      "draws (seed, [space]); it cannot be continued")
-        if t["score"] is None:
-            study.tell(trial, state=optuna.trial.TrialState.FAIL)
-        else:
-            study.tell(trial, t["score"])
+    departs = replay(study, distributions, done)
+    if departs is not None:
+        raise configs.ConfigError(f"{record}: trial {departs + 1} is not what this config's sampler draws "
+                                  "(seed, [space]); it cannot be continued")
     with ThreadPoolExecutor(settings["jobs"]) as pool:
         for number in range(len(done), settings["trials"]):
             trial = study.ask(distributions)
