@@ -167,7 +167,8 @@ def test_a_search_records_each_trial_and_continues_where_it_stopped(tmp_path, ca
 
 
 @pytest.mark.parametrize("where, departs", [
-    ("results/arm26_fair/search/dqn", 24), ("results/study/search/dqn_noise", 11),  # docs/reproducibility.md
+    ("results/arm26_fair/search/dqn", 24),  # docs/reproducibility.md
+    ("results/study/search/dqn_noise", None),  # made on another CPU: its trial-011 differs in the last bit
     ("results/arm26_fair/search/ppo", None), ("results/arm26_fair/search/sac", None), ("results/study/search/ppo", None),
 ])
 def test_each_committed_search_is_its_samplers_draws_up_to_where_the_docs_say_it_was_resumed(where, departs):

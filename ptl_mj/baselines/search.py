@@ -40,6 +40,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import math
 import statistics
 import subprocess
 import sys
@@ -173,6 +174,14 @@ def _train(cfg: configs.BaselineConfig, out: Path, samples: int) -> float | None
     return float(read_json(evaluation)["mean_hand_error_cm"])
 
 
+def _same(drawn, recorded) -> bool:
+    """A drawn value against its record: a number within a relative 1e-9 (another CPU's SIMD
+    may change the sampler's last bits), any other value equal."""
+    if isinstance(drawn, float) and isinstance(recorded, (int, float)) and not isinstance(recorded, bool):
+        return math.isclose(drawn, recorded, rel_tol=1e-9)
+    return drawn == recorded
+
+
 def replay(study, distributions: dict, done: list[dict]) -> int | None:
     """Draw the finished trials ``done`` (``search.json``'s) again and tell ``study`` their scores,
     so its sampler goes on as an uninterrupted search would; the index of the first trial it
@@ -181,7 +190,8 @@ def replay(study, distributions: dict, done: list[dict]) -> int | None:
 
     for index, t in enumerate(done):
         trial = study.ask(distributions)
-        if {k: _value(v) for k, v in trial.params.items()} != t["params"]:
+        drawn = {k: _value(v) for k, v in trial.params.items()}
+        if drawn.keys() != t["params"].keys() or not all(_same(drawn[k], t["params"][k]) for k in drawn):
             return index
         if t["score"] is None:
             study.tell(trial, state=optuna.trial.TrialState.FAIL)
