@@ -359,8 +359,8 @@ def test_a_missing_or_truncated_file_the_evaluation_needs_is_named(finished, tmp
     (run / "policy.pt").unlink()
     code, _, err = quiet(cli.main, "--evaluate", run)
     assert code == 2 and f"{run / 'policy.pt'} is missing" in one_error_line(err)
-    legacy = tmp_path / "legacy"  # a committed run of the earlier version: its results, no model
-    shutil.copytree(ROOT / "results" / "baselines" / "ppo_5M" / "ppo-seed0", legacy)
+    legacy = tmp_path / "legacy"  # a run of the earlier version (tests/data): its results, no model
+    shutil.copytree(ROOT / "tests" / "data" / "legacy_baseline_run", legacy)
     code, _, err = quiet(cli.main, "--evaluate", legacy)
     assert code == 2 and "state.json" in one_error_line(err) and "--force" in err
 
