@@ -10,12 +10,17 @@ comparison is in. :func:`describe` is its one-line form for reports and figures.
 
 from __future__ import annotations
 
+import argparse
 import functools
 import hashlib
 import importlib.metadata
+import json
 import platform
 import subprocess
+import sys
 from pathlib import Path
+
+from ptl_mj.files import write_json
 
 PACKAGES = ("ptl-mj", "mujoco", "dm-control", "numpy", "numba", "torch", "scipy", "gymnasium",
             "stable-baselines3")
@@ -89,6 +94,59 @@ def lock_state(root: Path = _ROOT) -> dict:
     return {"path": LOCK, "sha256": digest}
 
 
+def lock_at(commit: str, root: Path = _ROOT) -> dict | None:
+    """The lock file as the repository ``root`` held it at ``commit``: its path and sha256, marked
+    ``"read_from": "commit"``; None where git or the commit is not at hand."""
+    try:
+        text = subprocess.run(["git", "-C", str(root), "show", f"{commit}:{LOCK}"], capture_output=True,
+                              timeout=10, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {"path": LOCK, "sha256": hashlib.sha256(text).hexdigest(), "read_from": "commit"}
+
+
+def with_lock(rec: dict, root: Path = _ROOT) -> dict | None:
+    """``rec`` (and each build under its ``resumed_by``) with the lock of its commit where it was
+    recorded before records named their lock and the checkout was clean; None where nothing
+    changes. A dirty checkout's lock may have differed from its commit's, so it gets none."""
+    def fill(one: dict) -> dict:
+        git = one.get("git") or {}
+        if not one.get("recorded") or one.get("lock") or git.get("dirty") is not False or not git.get("commit"):
+            return one
+        lock = lock_at(git["commit"], root)
+        return {**one, "lock": lock} if lock else one
+
+    filled = fill(rec)
+    if isinstance(rec.get("resumed_by"), list):
+        filled = {**filled, "resumed_by": [fill(later) for later in rec["resumed_by"]]}
+    return filled if filled != rec else None
+
+
+def main(argv=None) -> int:
+    """``python -m ptl_mj.provenance --lock FOLDER ...``: add to each ``provenance.json`` under the
+    folders the lock of its recorded commit where the record predates the lock's (:func:`with_lock`)."""
+    parser = argparse.ArgumentParser(prog="python -m ptl_mj.provenance", description=main.__doc__)
+    parser.add_argument("--lock", nargs="+", type=Path, required=True, metavar="FOLDER")
+    args = parser.parse_args(argv)
+    missing = [str(folder) for folder in args.lock if not folder.is_dir()]
+    if missing:
+        print(f"error: {missing[0]}: no such folder", file=sys.stderr)
+        return 2
+    changed = 0
+    for path in sorted(p for folder in args.lock for p in folder.rglob("provenance.json")):
+        try:
+            rec = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as err:
+            print(f"error: {path}: {err}", file=sys.stderr)
+            return 2
+        filled = with_lock(rec) if isinstance(rec, dict) else None
+        if filled is not None:
+            write_json(path, filled)
+            changed += 1
+    print(f"{changed} records given their commit's lock")
+    return 0
+
+
 @functools.cache
 def record() -> dict:
     """This process's provenance: package version and commit, Python and dependency versions, the
@@ -141,3 +199,7 @@ def _runs(names) -> str:
         seeds.setdefault(key, []).extend([seed] if key == stem else [])
     return ", ".join(f"{k} (seed{'s' if len(v) > 1 else ''} {', '.join(sorted(v, key=int))})" if v else k
                      for k, v in seeds.items())
+
+
+if __name__ == "__main__":
+    sys.exit(main())
