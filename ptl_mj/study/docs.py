@@ -339,6 +339,11 @@ def _row(cells) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+def _described(sources: Sources) -> str:
+    """The files the sets a table read come from, each once, in the order first read."""
+    return "; ".join(dict.fromkeys(sources.describe(s) for s in sources.used))
+
+
 def _cells_table(sources: Sources, name: str, spec: dict) -> list[str]:
     columns = spec.get("columns", [])
     for i, column in enumerate(columns):
@@ -372,7 +377,7 @@ def _cells_table(sources: Sources, name: str, spec: dict) -> list[str]:
                 body[k][1][j] = f"**{body[k][1][j]}**"
     lines += [_row([label, *cells]) for label, cells, _ in body]
     note = spec.get("note", "median [bootstrap 95 % interval of the median] over seeds")
-    lines += ["", f"*{note}; from {'; '.join(sources.describe(s) for s in sources.used)}.*"]
+    lines += ["", f"*{note}; from {_described(sources)}.*"]
     return lines
 
 
@@ -400,7 +405,7 @@ def _differences_table(sources: Sources, name: str, spec: dict) -> list[str]:
         lines.append(_row([row.get("label", f"`{ca}` against `{cb}`"), *cells]))
     lines += ["", "*A − B: the difference of the medians over seeds [bootstrap 95 % interval, the seeds of A "
               "and B resampled independently]; \"helps\": the interval below 0 (A's error lower), \"hurts\": above "
-              f"0; from {'; '.join(sources.describe(s) for s in sources.used)}.*"]
+              f"0; from {_described(sources)}.*"]
     return lines
 
 
