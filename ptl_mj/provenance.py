@@ -20,7 +20,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from ptl_mj.files import write_json
+from ptl_mj.commands import command
+from ptl_mj.files import InputError, write_json
 
 PACKAGES = ("ptl-mj", "mujoco", "dm-control", "numpy", "numba", "torch", "scipy", "gymnasium",
             "stable-baselines3")
@@ -122,23 +123,22 @@ def with_lock(rec: dict, root: Path = _ROOT) -> dict | None:
     return filled if filled != rec else None
 
 
+@command()
 def main(argv=None) -> int:
     """``python -m ptl_mj.provenance --lock FOLDER ...``: add to each ``provenance.json`` under the
     folders the lock of its recorded commit where the record predates the lock's (:func:`with_lock`)."""
     parser = argparse.ArgumentParser(prog="python -m ptl_mj.provenance", description=main.__doc__)
     parser.add_argument("--lock", nargs="+", type=Path, required=True, metavar="FOLDER")
     args = parser.parse_args(argv)
-    missing = [str(folder) for folder in args.lock if not folder.is_dir()]
-    if missing:
-        print(f"error: {missing[0]}: no such folder", file=sys.stderr)
-        return 2
+    for folder in args.lock:
+        if not folder.is_dir():
+            raise InputError(f"{folder}: no such folder")
     changed = 0
     for path in sorted(p for folder in args.lock for p in folder.rglob("provenance.json")):
         try:
             rec = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as err:
-            print(f"error: {path}: {err}", file=sys.stderr)
-            return 2
+        except ValueError as err:
+            raise InputError(f"{path}: not JSON ({err})") from None
         filled = with_lock(rec) if isinstance(rec, dict) else None
         if filled is not None:
             write_json(path, filled)
